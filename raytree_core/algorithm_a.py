@@ -1,0 +1,52 @@
+"""Algorithm A (section 3.1): a primary ray at every pixel where a polygon is, a full ray tree
+per pixel, the post-order combination at its root."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .primary import primary_visibility
+from .rays import Rays
+from .raytree import trace
+
+ROOTS_PER_CHUNK = 1 << 15  # bounds memory: the tree of a chunk holds a few times this many rays
+
+
+def roots_per_chunk(scene) -> int:
+    """Fewer roots per chunk when every hit may branch in two (reflection and transmission)."""
+    fan_out = 2 if (scene.uses_reflection and scene.uses_transmission) else 1
+    growth = fan_out ** (scene.max_depth - 1)
+    return max(256, ROOTS_PER_CHUNK // min(growth, 1 << 7))
+
+
+def trace_pixels(scene, ids, depth, pix, stats, monitor, fraction=(0.0, 1.0)):
+    """Colours of the pixels ``pix`` (flat indices) from their primary hits, chunk by chunk."""
+    cam = scene.camera
+    W = cam.width
+    colour = np.zeros((len(pix), 3))
+    signature = np.zeros(len(pix), dtype=np.uint64)
+    step = roots_per_chunk(scene)
+    f0, f1 = fraction
+    for s in range(0, len(pix), step):
+        monitor.check()
+        monitor.progress(f0 + (f1 - f0) * s / max(1, len(pix)), "tracing ray trees")
+        chunk = pix[s : s + step]
+        rows, cols = np.divmod(chunk, W)
+        rays = Rays.make(cam.eye, cam.directions(rows, cols))
+        colour[s : s + step], signature[s : s + step] = trace(
+            scene, rays, ids.ravel()[chunk], depth.ravel()[chunk], stats, monitor
+        )
+    return colour, signature
+
+
+def render_a(scene, stats, monitor):
+    cam = scene.camera
+    H, W = cam.height, cam.width
+    with stats.phase("shooting_rays"):
+        ids, depth = primary_visibility(scene, stats, monitor)
+    pix = np.flatnonzero(ids >= 0)
+    stats.rays["primary"] += len(pix)
+    image = np.empty((H * W, 3))
+    image[:] = scene.background
+    image[pix], _ = trace_pixels(scene, ids, depth, pix, stats, monitor, (0.05, 1.0))
+    return image.reshape(H, W, 3), ids

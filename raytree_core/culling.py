@@ -1,0 +1,121 @@
+"""The paper's four culling tests (section 3.1.2), in its order, cheapest first.
+
+    a. not parallel: the ray's direction is not perpendicular to the polygon's normal;
+    b. in front: the polygon's bounding sphere reaches the half-space in front of the ray;
+    c. the ray meets the bounding sphere;
+    d. the ray's hit point on the plane lies inside the polygon.
+
+Every test is *conservative*: it may keep a polygon the ray misses, never drop one it hits.
+Two places where the paper's wording is not, and what is done instead:
+
+* Test b as worded evaluates the plane through the ray's origin (normal: the ray's direction) at
+  the sphere's *centre*. A polygon larger than its distance to the ray's origin can have its
+  centre behind the origin and still be hit, so the sphere's front-most point is used:
+  ``(C - O) . D > -r``. For a segment (shadow rays) the sphere must also start before its end.
+* Every comparison carries its own floating-point error bound, relative to the magnitudes
+  involved (never an absolute tolerance in scene units), on the side that keeps the polygon.
+
+Test d is done in *ray space*: the polygon's vertices are projected on two axes perpendicular to
+the ray, and the crossing-number rule decides whether the ray's line passes inside. This is the
+same as testing the hit point on the plane, but two polygons that share an edge compute that
+edge from the same vertices with the same arithmetic, so a ray through the edge is inside exactly
+one of them (watertight; Woop, Benthin and Wald 2013; Haines, Graphics Gems IV): no ray falls
+through a mesh, none counts twice.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+EPS = np.finfo(np.float64).eps
+PAIR_BUDGET = 1 << 20  # elements of a (pairs x vertices) array processed at once
+
+
+@dataclass
+class CullingCounters:
+    """Ray-polygon pairs considered, and how many each test rejected."""
+
+    tested: int = 0
+    rejected_a: int = 0
+    rejected_b: int = 0
+    rejected_c: int = 0
+    rejected_d: int = 0
+    passed: int = 0
+
+    def add(self, other: CullingCounters) -> None:
+        for k, v in asdict(other).items():
+            setattr(self, k, getattr(self, k) + v)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def test_a_not_parallel(nd: np.ndarray) -> np.ndarray:
+    """a. N . D != 0: a ray parallel to the plane meets it nowhere (or lies in it)."""
+    return nd != 0
+
+
+def test_b_in_front(b, radius, tmax, err) -> np.ndarray:
+    """b. The sphere (centre at distance b along the ray) reaches in front of the origin, and,
+    for a segment, starts before its end."""
+    return (b > -(radius + err)) & (b < tmax + radius + err)
+
+
+def test_c_sphere(oc: np.ndarray, b: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """c. The ray's line passes within the sphere: squared distance from the centre <= r^2.
+
+    ``oc`` is the centre relative to the ray's origin and ``b = oc . D``. The squared distance
+    |oc|^2 - b^2 has an absolute rounding error of a few eps * |oc|^2, allowed for.
+    """
+    oc2 = np.einsum("ij,ij->i", oc, oc)
+    return oc2 - b * b <= radius * radius + 8 * EPS * oc2
+
+
+def plane_distance(normal, oc, nd, magnitude, origin_norm, origin_error):
+    """Distance t along the ray to the polygon's plane, and its error bound.
+
+    ``oc`` is the plane's reference point relative to the ray origin. The bound covers the
+    rounding of ``oc`` (relative to the coordinates' magnitude: a scene far from the origin has
+    coarser floats) and the error carried by a computed origin (a previous hit point).
+    """
+    t = np.einsum("ij,ij->i", normal, oc) / nd
+    err = (32 * EPS * (magnitude + origin_norm + np.abs(t)) + origin_error) / np.abs(nd)
+    return t, err
+
+
+def test_d_inside(polygons, pi, origin, u, w) -> np.ndarray:
+    """d. The ray's line passes inside polygon ``pi`` (pairs), decided in ray space.
+
+    ``u`` and ``w`` span the plane perpendicular to each pair's ray (rays.basis). The test ray
+    of the crossing-number rule runs along +u from the ray's line; an edge crosses it when its
+    end points lie on different sides of w = 0 (half-open: a vertex on the line counts on one
+    side only), at a point with u > 0. Cost: a few flops per vertex, as the paper says.
+    """
+    n = len(pi)
+    inside = np.zeros(n, dtype=bool)
+    if n == 0:
+        return inside
+    bucket = polygons.bucket_of[pi]
+    order = np.argsort(bucket, kind="stable")
+    sorted_b = bucket[order]
+    for b, bk in enumerate(polygons.buckets):
+        lo, hi = np.searchsorted(sorted_b, [b, b + 1])
+        step = max(1, PAIR_BUDGET // bk.width)
+        for s in range(lo, hi, step):
+            sel = order[s : min(hi, s + step)]
+            verts = bk.vertices[polygons.slot[pi[sel]]]  # (m, K, 3)
+            rel = verts - origin[sel, None, :]
+            x = np.einsum("mkj,mj->mk", rel, u[sel])
+            y = np.einsum("mkj,mj->mk", rel, w[sel])
+            x2 = np.roll(x, -1, axis=1)
+            y2 = np.roll(y, -1, axis=1)
+            crosses = (y > 0) != (y2 > 0)
+            # Where the edge meets w = 0: u = (x*y2 - y*x2) / (y2 - y). Its sign is that of the
+            # numerator times that of the denominator. Computed this way an edge walked in the
+            # opposite direction gives exactly the opposite numbers: watertight.
+            e = x * y2 - y * x2
+            right = np.where(y2 > y, e > 0, e < 0)
+            inside[sel] = (np.count_nonzero(crosses & right, axis=1) & 1).astype(bool)
+    return inside

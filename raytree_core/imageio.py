@@ -1,0 +1,97 @@
+"""Writing images: .npy (float32, linear) and .png (8-bit, sRGB-encoded), with the standard
+library only. Files are written to a temporary name and renamed, so a failed write never leaves
+a half-written image."""
+
+from __future__ import annotations
+
+import os
+import struct
+import tempfile
+import zlib
+
+import numpy as np
+
+FORMATS = (".png", ".npy")
+
+
+def srgb_encode(linear: np.ndarray) -> np.ndarray:
+    """Linear values to sRGB-encoded values in [0, 1] (IEC 61966-2-1), clipped."""
+    x = np.clip(np.nan_to_num(np.asarray(linear, dtype=np.float64), nan=0.0), 0.0, 1.0)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
+
+
+def to_8bit(linear: np.ndarray) -> np.ndarray:
+    return np.round(srgb_encode(linear) * 255).astype(np.uint8)
+
+
+def png_bytes(rgb8: np.ndarray) -> bytes:
+    """An 8-bit RGB (H, W, 3) or grey (H, W) array as PNG file bytes."""
+    a = np.ascontiguousarray(rgb8, dtype=np.uint8)
+    h, w = a.shape[:2]
+    colour_type = 2 if a.ndim == 3 else 0
+    raw = np.concatenate([np.zeros((h, 1), np.uint8), a.reshape(h, -1)], axis=1).tobytes()
+
+    def chunk(tag: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + tag + data + struct.pack(">I", zlib.crc32(tag + data))
+
+    header = struct.pack(">IIBBBBB", w, h, 8, colour_type, 0, 0, 0)
+    return (
+        b"\x89PNG\r\n\x1a\n"
+        + chunk(b"IHDR", header)
+        + chunk(b"IDAT", zlib.compress(raw, 6))
+        + chunk(b"IEND", b"")
+    )
+
+
+def read_png(path) -> np.ndarray:
+    """Reads back an 8-bit RGB or grey PNG written by png_bytes (filter type 0 only)."""
+    data = open(path, "rb").read()
+    pos, idat = 8, b""
+    w = h = ctype = 0
+    while pos < len(data):
+        (n,) = struct.unpack(">I", data[pos : pos + 4])
+        tag = data[pos + 4 : pos + 8]
+        body = data[pos + 8 : pos + 8 + n]
+        if tag == b"IHDR":
+            w, h, _, ctype = struct.unpack(">IIBB", body[:10])
+        elif tag == b"IDAT":
+            idat += body
+        pos += 12 + n
+    ch = 3 if ctype == 2 else 1
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + w * ch)
+    if np.any(raw[:, 0]):
+        raise ValueError(f"{path}: PNG filter types other than 0 are not supported")
+    return raw[:, 1:].reshape((h, w, ch) if ch == 3 else (h, w))
+
+
+def _atomic_write(path, write) -> None:
+    path = os.fspath(path)
+    folder = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".raytree-", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            write(fh)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_bytes(path, data: bytes) -> None:
+    _atomic_write(path, lambda fh: fh.write(data))
+
+
+def write_array(path, array: np.ndarray) -> None:
+    _atomic_write(path, lambda fh: np.save(fh, array))
+
+
+def write_image(path, image: np.ndarray) -> None:
+    """Writes a linear float image by the path's extension (.png or .npy)."""
+    ext = os.path.splitext(os.fspath(path))[1].lower()
+    if ext == ".npy":
+        write_array(path, np.asarray(image, dtype=np.float32))
+    elif ext == ".png":
+        write_bytes(path, png_bytes(to_8bit(image)))
+    else:
+        raise ValueError(f"unknown image format '{ext}' (use {' or '.join(FORMATS)})")

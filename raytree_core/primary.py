@@ -1,0 +1,144 @@
+"""Primary rays only where there is a polygon (section 3.1.1), found line by line through the
+polygons' screen envelopes.
+
+For each band of screen lines, the polygons whose envelopes hold those lines are found; each
+pixel of each such envelope is tested for containment (the paper's test d, in ray space, so that
+pixels on an edge shared by two polygons belong to exactly one). No search over all polygons is
+made for a pixel: only the polygons whose envelope holds it are tested.
+
+The paper takes the first polygon in a list sorted by distance to the observer. That is wrong for
+interpenetrating polygons and for cyclic overlaps, so by default the polygon seen at a pixel is
+the truly nearest along the pixel's ray (``visibility: "nearest"``); ``visibility: "paper"``
+keeps the paper's sorted order (by the distance from the eye to the polygon's centroid) for
+comparison.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .culling import plane_distance, test_d_inside
+from .intersect import nearest_per_key
+from .rays import basis
+
+PAIR_BUDGET = 1 << 20  # (pixel, polygon) candidate pairs tested at once
+
+
+def primary_visibility(scene, stats=None, monitor=None):
+    """Polygon seen at each pixel's centre and the distance to it.
+
+    Returns (ids, t): int64 (H, W) internal polygon index (-1 where no polygon is seen) and
+    float64 (H, W) distance along the pixel's unit ray.
+    """
+    cam, polys = scene.camera, scene.polygons
+    H, W = cam.height, cam.width
+    ids = np.full(H * W, -1, dtype=np.int64)
+    depth = np.full(H * W, np.inf)
+    P = len(polys)
+    if P == 0:
+        return ids.reshape(H, W), depth.reshape(H, W)
+    r0, r1, c0, c1 = cam.envelopes(polys)
+    cols = np.maximum(c1 - c0 + 1, 0)
+    has = r1 >= r0
+    rank = None
+    if scene.visibility == "paper":
+        dist = np.linalg.norm(polys.centroid - cam.eye, axis=1)
+        rank = np.empty(P, dtype=np.int64)
+        rank[np.argsort(dist, kind="stable")] = np.arange(P)
+    # Pairs per screen line, to cut the image into bands of bounded work.
+    per_row = np.zeros(H + 1, dtype=np.int64)
+    np.add.at(per_row, r0[has], cols[has])
+    np.add.at(per_row, r1[has] + 1, -cols[has])
+    per_row = np.cumsum(per_row[:H])
+    bands = _bands(per_row, PAIR_BUDGET)
+    mag = polys.magnitude * np.sqrt(3)
+    eye_norm = float(np.linalg.norm(cam.eye))
+    tested = 0
+    for y0, y1 in bands:  # a band of screen lines [y0, y1)
+        if monitor is not None:
+            monitor.check()
+        in_band = np.nonzero(has & (r0 < y1) & (r1 >= y0))[0]
+        if len(in_band) == 0:
+            continue
+        br0 = np.maximum(r0[in_band], y0)
+        br1 = np.minimum(r1[in_band], y1 - 1)
+        n_rows = br1 - br0 + 1
+        n_cols = cols[in_band]
+        counts = n_rows * n_cols
+        # All (pixel, polygon) pairs of the band, without a loop: pair k of polygon p is pixel
+        # (br0 + k // n_cols, c0 + k % n_cols).
+        total = int(counts.sum())
+        for g0, g1 in _groups(counts, PAIR_BUDGET):
+            sub = slice(g0, g1)
+            cnt = counts[sub]
+            n = int(cnt.sum())
+            if n == 0:
+                continue
+            poly = np.repeat(in_band[sub], cnt)
+            k = np.arange(n) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+            nc = np.repeat(n_cols[sub], cnt)
+            row = np.repeat(br0[sub], cnt) + k // nc
+            col = np.repeat(c0[in_band[sub]], cnt) + k % nc
+            d = cam.directions(row, col)
+            nd = np.einsum("ij,ij->i", d, polys.normal[poly])
+            front = nd != 0
+            poly, row, col, d, nd = poly[front], row[front], col[front], d[front], nd[front]
+            oc = polys.centroid[poly] - cam.eye
+            t, terr = plane_distance(polys.normal[poly], oc, nd, mag[poly], eye_norm, 0.0)
+            ahead = t > terr
+            poly, row, col, d, t, terr = (a[ahead] for a in (poly, row, col, d, t, terr))
+            u, w = basis(d)
+            eye = np.broadcast_to(cam.eye, d.shape)
+            inside = test_d_inside(polys, poly, eye, u, w)
+            pix = row[inside] * W + col[inside]
+            poly, t, terr = poly[inside], t[inside], terr[inside]
+            _merge(ids, depth, pix, poly, t, terr, rank)
+        tested += total
+    if stats is not None:
+        stats.count("primary_candidate_tests", tested)
+    return ids.reshape(H, W), depth.reshape(H, W)
+
+
+def _merge(ids, depth, pix, poly, t, terr, rank):
+    """Folds one group's candidates into the image-wide nearest polygon per pixel."""
+    if len(pix) == 0:
+        return
+    keys, local = np.unique(pix, return_inverse=True)
+    # The pixel's current winner competes as one more candidate.
+    cur = ids[keys]
+    had = cur >= 0
+    all_keys = np.concatenate([local, np.nonzero(had)[0]])
+    all_poly = np.concatenate([poly, cur[had]])
+    all_t = np.concatenate([t, depth[keys][had]])
+    all_err = np.concatenate([terr, np.zeros(int(had.sum()))])
+    bp, bt = nearest_per_key(all_keys, all_poly, all_t, all_err, len(keys), rank)
+    ids[keys] = bp
+    depth[keys] = bt
+
+
+def _bands(per_row: np.ndarray, budget: int):
+    """Consecutive screen lines grouped so that each band holds about ``budget`` pairs."""
+    bands = []
+    H = len(per_row)
+    y = 0
+    csum = np.concatenate([[0], np.cumsum(per_row)])
+    while y < H:
+        # the last line y1 such that the band [y, y1) stays within budget (at least one line)
+        y1 = int(np.searchsorted(csum, csum[y] + budget, side="right")) - 1
+        y1 = min(H, max(y + 1, y1))
+        bands.append((y, y1))
+        y = y1
+    return bands
+
+
+def _groups(counts: np.ndarray, budget: int):
+    """Consecutive polygons of a band grouped so that each group holds about ``budget`` pairs."""
+    groups = []
+    csum = np.concatenate([[0], np.cumsum(counts)])
+    i, n = 0, len(counts)
+    while i < n:
+        j = int(np.searchsorted(csum, csum[i] + budget, side="right")) - 1
+        j = min(n, max(i + 1, j))
+        groups.append((i, j))
+        i = j
+    return groups

@@ -1,0 +1,378 @@
+"""The scene contract (version 1): reading, validating, and the Scene the renderers use.
+
+A scene is a JSON file or a dict of the same shape (see docs/scene-format.md). Every value is
+checked here, once, so that the renderers can trust their input; a bad value raises
+:class:`SceneError` naming its place, e.g. ``meshes[0].faces[12]``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .camera import Camera
+from .errors import SceneError
+from .lights import Light
+from .polygons import Polygons
+
+FORMAT = "raytree-scene"
+VERSION = 1
+SHADING_MODELS = ("paper", "calibrated")
+VISIBILITY_RULES = ("nearest", "paper")
+MAX_TREE_DEPTH = 64  # a deeper tree is certainly a typo, and its cost is exponential
+
+
+@dataclass
+class Materials:
+    """The paper's "reaction to light", one row per material (structure of arrays)."""
+
+    names: list[str]
+    color: np.ndarray  # (M, 3)
+    ka: np.ndarray
+    kd: np.ndarray
+    ks: np.ndarray
+    shininess: np.ndarray
+    kt: np.ndarray
+    ior: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+@dataclass
+class Scene:
+    camera: Camera
+    polygons: Polygons
+    materials: Materials
+    lights: list[Light]
+    background: np.ndarray
+    ambient: np.ndarray
+    max_depth: int
+    shading: str = "paper"
+    visibility: str = "nearest"
+    min_distance: float = 1.0  # guard of the 1/D combination (see raytree.py)
+    source: str = "<dict>"
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def uses_reflection(self) -> bool:
+        used = self.materials.ks[self.polygons.material]
+        return bool(np.any(used > 0))
+
+    @property
+    def uses_transmission(self) -> bool:
+        used = self.materials.kt[self.polygons.material]
+        return bool(np.any(used > 0))
+
+
+# ---------------------------------------------------------------- validation helpers
+
+
+def _need(obj: dict, key: str, where: str) -> Any:
+    if not isinstance(obj, dict):
+        raise SceneError(where, f"expected an object, got {type(obj).__name__}")
+    if key not in obj:
+        raise SceneError(where, f"missing required key '{key}'")
+    return obj[key]
+
+
+def _number(value: Any, where: str, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SceneError(where, f"expected a number, got {json.dumps(value)[:40]}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise SceneError(where, f"expected a finite number, got {value}")
+    if lo is not None and (x < lo or (lo_open and x == lo)):
+        raise SceneError(
+            where, f"{x:g} is out of range (must be {'>' if lo_open else '>='} {lo:g})"
+        )
+    if hi is not None and (x > hi or (hi_open and x == hi)):
+        raise SceneError(
+            where, f"{x:g} is out of range (must be {'<' if hi_open else '<='} {hi:g})"
+        )
+    return x
+
+
+def _integer(value: Any, where: str, lo=None) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        if isinstance(value, float) and value.is_integer():
+            value = int(value)
+        else:
+            raise SceneError(where, f"expected an integer, got {json.dumps(value)[:40]}")
+    if lo is not None and value < lo:
+        raise SceneError(where, f"{value} is out of range (must be >= {lo})")
+    return value
+
+
+def _vector(value: Any, where: str, n: int = 3, lo=None) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != n:
+        raise SceneError(where, f"expected a list of {n} numbers, got {json.dumps(value)[:40]}")
+    return np.array([_number(v, f"{where}[{i}]", lo=lo) for i, v in enumerate(value)])
+
+
+def _unit(value: Any, where: str) -> np.ndarray:
+    v = _vector(value, where)
+    length = float(np.linalg.norm(v))
+    if length == 0.0:
+        raise SceneError(where, "direction has zero length")
+    return v / length
+
+
+def _optional(obj: dict, key: str, default: Any) -> Any:
+    return obj.get(key, default) if isinstance(obj, dict) else default
+
+
+def _text(value: Any, where: str) -> str:
+    if not isinstance(value, str):
+        raise SceneError(where, f"expected a string, got {json.dumps(value)[:40]}")
+    return value
+
+
+# ---------------------------------------------------------------- the parts of a scene
+
+
+def _parse_camera(data: Any) -> Camera:
+    where = "camera"
+    if not isinstance(data, dict):
+        raise SceneError(where, "expected an object")
+    eye = _vector(_need(data, "eye", where), f"{where}.eye")
+    look_at = _vector(_need(data, "look_at", where), f"{where}.look_at")
+    up = _vector(_optional(data, "up", [0, 0, 1]), f"{where}.up")
+    fov = _number(_need(data, "fov_deg", where), f"{where}.fov_deg", 0, 180, True, True)
+    width = _integer(_need(data, "width", where), f"{where}.width", lo=1)
+    height = _integer(_need(data, "height", where), f"{where}.height", lo=1)
+    shift = _vector(_optional(data, "shift", [0, 0]), f"{where}.shift", n=2)
+    forward = look_at - eye
+    if not np.linalg.norm(forward) > 0:
+        raise SceneError(f"{where}.look_at", "equals camera.eye (no viewing direction)")
+    right = np.cross(forward, up)
+    if not np.linalg.norm(right) > 1e-12 * np.linalg.norm(forward) * np.linalg.norm(up):
+        raise SceneError(f"{where}.up", "is parallel to the viewing direction (or zero)")
+    return Camera(eye, look_at, up, fov, width, height, shift)
+
+
+def _parse_materials(data: Any) -> Materials:
+    if data is None:
+        data = []
+    if not isinstance(data, list):
+        raise SceneError("materials", "expected a list")
+    if not data:
+        # A scene without materials still renders: one neutral grey, documented in scene-format.
+        data = [{"name": "default"}]
+    names, rows = [], []
+    for i, m in enumerate(data):
+        w = f"materials[{i}]"
+        if not isinstance(m, dict):
+            raise SceneError(w, "expected an object")
+        names.append(_text(m.get("name", f"material{i}"), f"{w}.name"))
+        rows.append(
+            (
+                _vector(m.get("color", [0.8, 0.8, 0.8]), f"{w}.color", lo=0),
+                _number(m.get("ka", 1.0), f"{w}.ka", lo=0),
+                _number(m.get("kd", 0.7), f"{w}.kd", lo=0),
+                _number(m.get("ks", 0.0), f"{w}.ks", lo=0),
+                _number(m.get("shininess", 10.0), f"{w}.shininess", lo=0),
+                _number(m.get("kt", 0.0), f"{w}.kt", lo=0, hi=1),
+                _number(m.get("ior", 1.0), f"{w}.ior", lo=0, lo_open=True),
+            )
+        )
+    cols = list(zip(*rows, strict=True))
+    return Materials(
+        names=names,
+        color=np.array(cols[0], dtype=np.float64).reshape(-1, 3),
+        ka=np.array(cols[1]),
+        kd=np.array(cols[2]),
+        ks=np.array(cols[3]),
+        shininess=np.array(cols[4]),
+        kt=np.array(cols[5]),
+        ior=np.array(cols[6]),
+    )
+
+
+def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[list], list]:
+    """Returns, per mesh, its vertices, its faces (lists of indices) and material per face."""
+    if not isinstance(data, list):
+        raise SceneError("meshes", "expected a list")
+    all_vertices, all_faces, all_materials = [], [], []
+    for i, mesh in enumerate(data):
+        w = f"meshes[{i}]"
+        if not isinstance(mesh, dict):
+            raise SceneError(w, "expected an object")
+        verts = _need(mesh, "vertices", w)
+        if not isinstance(verts, list):
+            raise SceneError(f"{w}.vertices", "expected a list of [x, y, z]")
+        try:
+            v = np.array(verts, dtype=np.float64)
+        except (ValueError, TypeError):
+            v = None
+        if v is None or v.ndim != 2 or v.shape[1] != 3 or (len(verts) == 0):
+            if len(verts) == 0:
+                v = np.zeros((0, 3))
+            else:
+                for k, vert in enumerate(verts):  # find the first bad one, to name it
+                    _vector(vert, f"{w}.vertices[{k}]")
+                raise SceneError(f"{w}.vertices", "expected a list of [x, y, z]")
+        bad = np.nonzero(~np.isfinite(v).all(axis=1))[0]
+        if len(bad):
+            raise SceneError(f"{w}.vertices[{bad[0]}]", "expected finite numbers")
+        faces = _need(mesh, "faces", w)
+        if not isinstance(faces, list):
+            raise SceneError(f"{w}.faces", "expected a list of lists of vertex indices")
+        nv = len(v)
+        checked = []
+        for k, face in enumerate(faces):
+            fw = f"{w}.faces[{k}]"
+            if not isinstance(face, list) or len(face) < 3:
+                raise SceneError(fw, "a face needs a list of at least 3 vertex indices")
+            for idx in face:
+                if isinstance(idx, bool) or not isinstance(idx, int):
+                    raise SceneError(fw, f"vertex index {json.dumps(idx)[:20]} is not an integer")
+                if idx < 0 or idx >= nv:
+                    raise SceneError(
+                        fw, f"vertex index {idx} out of range (mesh has {nv} vertices)"
+                    )
+            checked.append(face)
+        mat = mesh.get("material", 0)
+        if isinstance(mat, list):
+            if len(mat) != len(faces):
+                raise SceneError(f"{w}.material", f"has {len(mat)} entries for {len(faces)} faces")
+            mats = [_integer(m, f"{w}.material[{k}]", lo=0) for k, m in enumerate(mat)]
+        else:
+            mats = [_integer(mat, f"{w}.material", lo=0)] * len(faces)
+        for k, m in enumerate(mats):
+            if m >= n_materials:
+                place = f"{w}.material" + (f"[{k}]" if isinstance(mat, list) else "")
+                raise SceneError(
+                    place, f"material index {m} out of range (scene has {n_materials})"
+                )
+        all_vertices.append(v)
+        all_faces.append(checked)
+        all_materials.append(mats)
+    return all_vertices, all_faces, all_materials
+
+
+def _parse_lights(data: Any) -> list[Light]:
+    if data is None:
+        return []
+    if not isinstance(data, list):
+        raise SceneError("lights", "expected a list")
+    lights = []
+    for i, lt in enumerate(data):
+        w = f"lights[{i}]"
+        kind = _text(_need(lt, "type", w), f"{w}.type")
+        position = _vector(_need(lt, "position", w), f"{w}.position")
+        color = _vector(lt.get("color", [1, 1, 1]), f"{w}.color", lo=0)
+        intensity = _number(lt.get("intensity", 1.0), f"{w}.intensity", lo=0)
+        radiance = color * intensity
+        if kind == "point":
+            lights.append(Light.point(position, radiance))
+        elif kind == "spot":
+            direction = _unit(_need(lt, "direction", w), f"{w}.direction")
+            angle = _number(_need(lt, "angle_deg", w), f"{w}.angle_deg", 0, 180, True)
+            blend = _number(lt.get("blend", 0.0), f"{w}.blend", 0, 1)
+            lights.append(Light.spot(position, radiance, direction, angle, blend))
+        elif kind == "flap":
+            direction = _unit(_need(lt, "direction", w), f"{w}.direction")
+            up = _vector(lt.get("up", [0, 1, 0]), f"{w}.up")
+            size = _vector(_need(lt, "size", w), f"{w}.size", n=2, lo=0)
+            right = np.cross(direction, up)
+            if not np.linalg.norm(right) > 1e-12 * np.linalg.norm(up):
+                raise SceneError(f"{w}.up", "is parallel to the light's direction (or zero)")
+            lights.append(Light.flap(position, radiance, direction, up, size))
+        else:
+            raise SceneError(f"{w}.type", f"unknown light type '{kind}' (point, spot or flap)")
+    return lights
+
+
+# ---------------------------------------------------------------- entry point
+
+
+def load_scene(source: str | os.PathLike | dict) -> Scene:
+    """Reads a scene from a JSON file path or a dict and checks every value.
+
+    Raises SceneError with the file name, the place of the bad value and what is wrong.
+    """
+    name = "<dict>"
+    if isinstance(source, dict):
+        data = source
+    else:
+        name = os.fspath(source)
+        try:
+            with open(name, encoding="utf-8") as fh:
+                text = fh.read()
+        except OSError as exc:
+            raise SceneError("", f"cannot read the scene ({exc.strerror})", name) from None
+        try:
+            data = json.loads(text, parse_constant=_reject_constant)
+        except json.JSONDecodeError as exc:
+            where = f"line {exc.lineno} column {exc.colno}"
+            raise SceneError(where, f"invalid JSON ({exc.msg})", name) from None
+        except SceneError as exc:
+            raise exc.with_source(name) from None
+    try:
+        return _build(data, name)
+    except SceneError as exc:
+        if exc.source is None and name != "<dict>":
+            raise exc.with_source(name) from None
+        raise
+
+
+def _reject_constant(token: str):
+    raise SceneError("", f"{token} is not a finite number (NaN and Infinity are not allowed)")
+
+
+def _build(data: Any, name: str) -> Scene:
+    if not isinstance(data, dict):
+        raise SceneError("(top level)", "expected a JSON object")
+    fmt = _need(data, "format", "(top level)")
+    if fmt != FORMAT:
+        raise SceneError("format", f"expected '{FORMAT}', got {json.dumps(fmt)[:40]}")
+    version = _integer(_need(data, "version", "(top level)"), "version")
+    if version != VERSION:
+        raise SceneError("version", f"version {version} is not supported (this core reads 1)")
+    camera = _parse_camera(_need(data, "camera", "(top level)"))
+    materials = _parse_materials(data.get("materials"))
+    verts, faces, mats = _parse_meshes(_need(data, "meshes", "(top level)"), len(materials))
+    lights = _parse_lights(data.get("lights"))
+    background = _vector(data.get("background", [0, 0, 0]), "background", lo=0)
+    ambient = _vector(data.get("ambient", [0, 0, 0]), "ambient", lo=0)
+    max_depth = _integer(data.get("max_depth", 2), "max_depth", lo=1)
+    if max_depth > MAX_TREE_DEPTH:
+        raise SceneError("max_depth", f"{max_depth} is out of range (at most {MAX_TREE_DEPTH})")
+    shading = _text(data.get("shading", "paper"), "shading")
+    if shading not in SHADING_MODELS:
+        raise SceneError("shading", f"unknown model '{shading}' ({', '.join(SHADING_MODELS)})")
+    visibility = _text(data.get("visibility", "nearest"), "visibility")
+    if visibility not in VISIBILITY_RULES:
+        raise SceneError(
+            "visibility", f"unknown rule '{visibility}' ({', '.join(VISIBILITY_RULES)})"
+        )
+    polygons = Polygons.from_meshes(verts, faces, mats)
+    warnings = []
+    if polygons.n_degenerate:
+        warnings.append(
+            f"{polygons.n_degenerate} degenerate face(s) skipped (fewer than 3 distinct "
+            f"vertices or zero area), first: face {polygons.degenerate_faces[0]}"
+        )
+    # The guard of the paper's 1/D (raytree.py): by default a child's colour is divided by
+    # max(D, 1 scene unit), so that the division attenuates and never amplifies.
+    min_distance = _number(data.get("min_distance", 1.0), "min_distance", lo=0, lo_open=True)
+    return Scene(
+        camera=camera,
+        polygons=polygons,
+        materials=materials,
+        lights=lights,
+        background=background,
+        ambient=ambient,
+        max_depth=max_depth,
+        shading=shading,
+        visibility=visibility,
+        min_distance=float(min_distance),
+        source=name,
+        warnings=warnings,
+    )

@@ -1,0 +1,70 @@
+"""Colour at a hit point (section 3.1.3): Phong over the effective light set, with shadows.
+
+The paper's ("paper") model, in the form of Rogers (1985) that it cites, for the local colour:
+
+    C = ka * Ia * color + sum over lights l of  S_l * I_l * (kd * color * (N.L) + ks * (R.V)^n)
+
+with N the normal facing the incoming ray, L the unit vector to the light, R the mirror of L
+about N, V the unit vector back along the incoming ray, I_l the light's colour in its beam (no
+fall-off with distance), and S_l the product of the kt of every polygon the segment to the light
+crosses. A light behind the surface (N.L <= 0) adds nothing, its highlight included: it cannot
+reach the side being seen. The ks*S and kt*T terms are added by the ray tree (raytree.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .intersect import transmittance
+from .rays import Rays
+
+
+def phong(color, kd, ks, shininess, n_dot_l, r_dot_v, light):
+    """The paper's diffuse and specular terms for one light (ambient is added once, apart)."""
+    diffuse = kd[:, None] * color * n_dot_l[:, None]
+    specular = ks[:, None] * (np.maximum(0.0, r_dot_v) ** shininess)[:, None]
+    return light * (diffuse + specular)
+
+
+def local_colour(scene, hits, stats):
+    """Local colour of each hit and, per light, whether the light reached it (for adaptive B).
+
+    ``hits`` has point, normal (facing the incoming ray), view (unit, towards the ray's origin),
+    poly, material and point_error. Shadow rays are cast only toward lights whose beam holds the
+    point and which face it, and only where the light can add something (kd or ks > 0).
+    """
+    m = scene.materials
+    mat = hits.material
+    color = m.color[mat]
+    ka, kd, ks, shin = m.ka[mat], m.kd[mat], m.ks[mat], m.shininess[mat]
+    C = ka[:, None] * scene.ambient * color
+    lit_bits = np.zeros(len(mat), dtype=np.int64)
+    kt_poly = m.kt[scene.polygons.material]
+    P, N, V = hits.point, hits.normal, hits.view
+    for li, light in enumerate(scene.lights):
+        to_light = light.position - P
+        dist = np.linalg.norm(to_light, axis=1)
+        L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
+        n_dot_l = np.einsum("ij,ij->i", N, L)
+        reach = (n_dot_l > 0) & (dist > 0) & ((kd > 0) | (ks > 0))
+        idx = np.nonzero(reach)[0]
+        if light.has_beam and len(idx):
+            beam = light.beam(P[idx])
+            inside = beam > 0
+            idx, beam = idx[inside], beam[inside]
+        else:
+            beam = np.ones(len(idx))
+        if len(idx) == 0:
+            continue
+        shadow_rays = Rays.make(
+            P[idx], L[idx], tmax=dist[idx], origin_error=hits.point_error[idx], skip=hits.poly[idx]
+        )
+        stats.rays["shadow"] += len(idx)
+        S = transmittance(shadow_rays, scene.polygons, kt_poly, stats.culling)
+        lit_bits[idx] |= np.where(S > 0, 1 << min(li, 62), 0)
+        nl = n_dot_l[idx]
+        R = 2 * nl[:, None] * N[idx] - L[idx]
+        rv = np.einsum("ij,ij->i", R, V[idx])
+        light_in = (S * beam)[:, None] * light.radiance
+        C[idx] += phong(color[idx], kd[idx], ks[idx], shin[idx], nl, rv, light_in)
+    return C, lit_bits

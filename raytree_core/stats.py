@@ -1,0 +1,79 @@
+"""Statistics of a render, and the monitor through which a render reports progress and hears a
+cancel.
+
+Phases are named as in the paper's Table 2:
+
+* ``shooting_rays``: finding where primary rays go (envelopes, containment), spawning reflected
+  and transmitted rays and searching their nearest hits;
+* ``intersections_colour_shadows``: hit points, the local (partial) colour and the shadow rays;
+* ``reflected_transmitted_contribution``: the post-order combination of the ray tree.
+"""
+
+from __future__ import annotations
+
+import time
+from contextlib import contextmanager
+
+from .culling import CullingCounters
+from .errors import RenderCancelled
+
+PHASES = ("shooting_rays", "intersections_colour_shadows", "reflected_transmitted_contribution")
+RAY_KINDS = ("primary", "reflected", "transmitted", "shadow")
+
+
+class RenderStats:
+    def __init__(self, scene, algorithm: str):
+        self.algorithm = algorithm
+        self.image = {"width": scene.camera.width, "height": scene.camera.height}
+        self.polygons = len(scene.polygons)
+        self.lights = len(scene.lights)
+        self.degenerate = scene.polygons.n_degenerate
+        self.rays = dict.fromkeys(RAY_KINDS, 0)
+        self.culling = CullingCounters()
+        self.seconds = dict.fromkeys(PHASES, 0.0)
+        self.extra: dict = {}
+        self._start = time.perf_counter()
+        self.total_seconds = 0.0
+
+    @contextmanager
+    def phase(self, name: str):
+        t0 = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.seconds[name] += time.perf_counter() - t0
+
+    def count(self, key: str, n: int = 1) -> None:
+        self.extra[key] = self.extra.get(key, 0) + int(n)
+
+    def finish(self) -> dict:
+        self.total_seconds = time.perf_counter() - self._start
+        rays = dict(self.rays)
+        rays["total"] = sum(self.rays.values())
+        return {
+            "algorithm": self.algorithm,
+            "image": dict(self.image),
+            "polygons": self.polygons,
+            "degenerate_faces_skipped": self.degenerate,
+            "lights": self.lights,
+            "rays": rays,
+            "culling": self.culling.as_dict(),
+            "seconds": {**self.seconds, "total": self.total_seconds},
+            **self.extra,
+        }
+
+
+class Monitor:
+    """Progress and cancel callbacks of a render, polled between chunks of work."""
+
+    def __init__(self, progress=None, cancel=None):
+        self._progress = progress
+        self._cancel = cancel
+
+    def check(self) -> None:
+        if self._cancel is not None and self._cancel():
+            raise RenderCancelled("render cancelled")
+
+    def progress(self, fraction: float, phase: str) -> None:
+        if self._progress is not None:
+            self._progress(min(1.0, max(0.0, float(fraction))), phase)
