@@ -57,6 +57,29 @@ class Camera:
         row = (1 - y / (t * H / W)) / 2 * H - 0.5
         return row, col
 
+    def near_plane(self, polygons) -> float:
+        """A plane just in front of the eye, at a distance tiny against the scene's size:
+        projecting at z -> 0 sends points to infinity."""
+        if len(polygons.vertices) == 0:
+            return 0.0
+        scale = max(float(np.abs(polygons.vertices - self.eye).max()), 1e-300)
+        return 1e-9 * scale
+
+    def screen_vertices(self, polygons):
+        """Projected vertices (row, col) of every polygon wholly in front of the eye, in the
+        layout of polygons.buckets: (front mask (P,), list of (m, K, 2) arrays)."""
+        z_near = self.near_plane(polygons)
+        out = []
+        front = np.zeros(len(polygons), dtype=bool)
+        for bk in polygons.buckets:
+            cam = self.to_camera(bk.vertices)
+            ok = (cam[..., 2] > z_near).all(axis=1)
+            front[bk.polygons] = ok
+            proj = np.full(cam.shape[:2] + (2,), np.nan)
+            proj[ok, :, 0], proj[ok, :, 1] = self.pixel_coords(cam[ok])
+            out.append(proj)
+        return front, out
+
     def envelopes(self, polygons):
         """Screen envelope of every polygon: inclusive pixel ranges (r0, r1, c0, c1).
 
@@ -75,10 +98,7 @@ class Camera:
             return r0, r1, c0, c1
         cam = self.to_camera(polygons.vertices)
         z = cam[:, 2]
-        # The near plane sits at a tiny distance relative to the scene's size: projecting at
-        # z -> 0 sends points to infinity, and the envelope is clamped to the image anyway.
-        scale = max(float(np.abs(cam).max()), 1e-300)
-        z_near = 1e-9 * scale
+        z_near = self.near_plane(polygons)
         starts = polygons.offsets[:-1]
         zmin = np.minimum.reduceat(z, starts)
         zmax = np.maximum.reduceat(z, starts)

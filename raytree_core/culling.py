@@ -85,18 +85,32 @@ def plane_distance(normal, oc, nd, magnitude, origin_norm, origin_error):
     return t, err
 
 
-def test_d_inside(polygons, pi, origin, u, w) -> np.ndarray:
-    """d. The ray's line passes inside polygon ``pi`` (pairs), decided in ray space.
-
-    ``u`` and ``w`` span the plane perpendicular to each pair's ray (rays.basis). The test ray
-    of the crossing-number rule runs along +u from the ray's line; an edge crosses it when its
-    end points lie on different sides of w = 0 (half-open: a vertex on the line counts on one
-    side only), at a point with u > 0. Cost: a few flops per vertex, as the paper says.
+def crossing_inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Crossing-number rule for rows of 2D vertices (m, K) around the point (0, 0): True where
+    the point is inside. The test ray runs along +x; an edge crosses it when its end points lie
+    on different sides of y = 0 (half-open: a vertex on the line counts on one side only), at a
+    point with x > 0.
     """
-    n = len(pi)
-    inside = np.zeros(n, dtype=bool)
-    if n == 0:
-        return inside
+    x2 = np.roll(x, -1, axis=1)
+    y2 = np.roll(y, -1, axis=1)
+    crosses = (y > 0) != (y2 > 0)
+    # Where the edge meets y = 0: x = (x*y2 - y*x2) / (y2 - y). Its sign is that of the
+    # numerator times that of the denominator. Computed this way an edge walked in the opposite
+    # direction (by the neighbour that shares it) gives exactly the opposite numbers: watertight.
+    e = x * y2 - y * x2
+    right = np.where(y2 > y, e > 0, e < 0)
+    return (np.count_nonzero(crosses & right, axis=1) & 1).astype(bool)
+
+
+def _by_bucket(polygons, pi):
+    """Pairs grouped by their polygon's bucket, in slices of bounded size:
+    (bucket number, bucket, selection)."""
+    if len(polygons.buckets) == 1:
+        bk = polygons.buckets[0]
+        step = max(1, PAIR_BUDGET // bk.width)
+        for s in range(0, len(pi), step):
+            yield 0, bk, slice(s, min(len(pi), s + step))
+        return
     bucket = polygons.bucket_of[pi]
     order = np.argsort(bucket, kind="stable")
     sorted_b = bucket[order]
@@ -104,18 +118,35 @@ def test_d_inside(polygons, pi, origin, u, w) -> np.ndarray:
         lo, hi = np.searchsorted(sorted_b, [b, b + 1])
         step = max(1, PAIR_BUDGET // bk.width)
         for s in range(lo, hi, step):
-            sel = order[s : min(hi, s + step)]
-            verts = bk.vertices[polygons.slot[pi[sel]]]  # (m, K, 3)
-            rel = verts - origin[sel, None, :]
-            x = np.einsum("mkj,mj->mk", rel, u[sel])
-            y = np.einsum("mkj,mj->mk", rel, w[sel])
-            x2 = np.roll(x, -1, axis=1)
-            y2 = np.roll(y, -1, axis=1)
-            crosses = (y > 0) != (y2 > 0)
-            # Where the edge meets w = 0: u = (x*y2 - y*x2) / (y2 - y). Its sign is that of the
-            # numerator times that of the denominator. Computed this way an edge walked in the
-            # opposite direction gives exactly the opposite numbers: watertight.
-            e = x * y2 - y * x2
-            right = np.where(y2 > y, e > 0, e < 0)
-            inside[sel] = (np.count_nonzero(crosses & right, axis=1) & 1).astype(bool)
+            yield b, bk, order[s : min(hi, s + step)]
+
+
+def test_d_inside(polygons, pi, origin, u, w) -> np.ndarray:
+    """d. The ray's line passes inside polygon ``pi`` (pairs), decided in ray space.
+
+    ``u`` and ``w`` span the plane perpendicular to each pair's ray (rays.basis); the polygon's
+    vertices, relative to the ray's origin, are projected on them and the crossing-number rule
+    applied around the ray's line. Cost: a few flops per vertex, as the paper says.
+    """
+    inside = np.zeros(len(pi), dtype=bool)
+    for _, bk, sel in _by_bucket(polygons, pi):
+        verts = bk.vertices[polygons.slot[pi[sel]]]  # (m, K, 3)
+        rel = verts - origin[sel, None, :]
+        x = np.einsum("mkj,mj->mk", rel, u[sel])
+        y = np.einsum("mkj,mj->mk", rel, w[sel])
+        inside[sel] = crossing_inside(x, y)
+    return inside
+
+
+def test_d_inside_screen(polygons, screen, pi, row, col) -> np.ndarray:
+    """d for primary rays, in screen space: pixel (row, col)'s centre inside the projection of
+    polygon ``pi``. ``screen`` holds, per bucket, the (m, K, 2) projected vertices (row, col) of
+    polygons wholly in front of the eye. A central projection keeps insideness, and shared
+    vertices project to the same numbers, so this is test d, watertight, at 2D cost."""
+    inside = np.zeros(len(pi), dtype=bool)
+    for b, _, sel in _by_bucket(polygons, pi):
+        proj = screen[b][polygons.slot[pi[sel]]]  # (m, K, 2)
+        x = proj[..., 1] - col[sel, None]
+        y = proj[..., 0] - row[sel, None]
+        inside[sel] = crossing_inside(x, y)
     return inside

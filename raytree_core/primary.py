@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .culling import plane_distance, test_d_inside
+from .culling import plane_distance, test_d_inside, test_d_inside_screen
 from .intersect import nearest_per_key
 from .rays import basis
 
@@ -51,6 +51,7 @@ def primary_visibility(scene, stats=None, monitor=None):
     np.add.at(per_row, r1[has] + 1, -cols[has])
     per_row = np.cumsum(per_row[:H])
     bands = _bands(per_row, PAIR_BUDGET)
+    front, screen = cam.screen_vertices(polys)
     mag = polys.magnitude * np.sqrt(3)
     eye_norm = float(np.linalg.norm(cam.eye))
     tested = 0
@@ -79,19 +80,27 @@ def primary_visibility(scene, stats=None, monitor=None):
             nc = np.repeat(n_cols[sub], cnt)
             row = np.repeat(br0[sub], cnt) + k // nc
             col = np.repeat(c0[in_band[sub]], cnt) + k % nc
+            # d: containment, in screen space for polygons wholly in front of the eye, in ray
+            # space for the few that cross the eye's plane (their projection is not defined).
+            inside = np.zeros(n, dtype=bool)
+            flat = front[poly]
+            inside[flat] = test_d_inside_screen(polys, screen, poly[flat], row[flat], col[flat])
+            cross = np.nonzero(~flat)[0]
+            if len(cross):
+                dc = cam.directions(row[cross], col[cross])
+                u, w = basis(dc)
+                eye = np.broadcast_to(cam.eye, dc.shape)
+                inside[cross] = test_d_inside(polys, poly[cross], eye, u, w)
+            poly, row, col = poly[inside], row[inside], col[inside]
+            # Distance along the pixel's unit ray to the plane of each polygon holding it.
             d = cam.directions(row, col)
             nd = np.einsum("ij,ij->i", d, polys.normal[poly])
-            front = nd != 0
-            poly, row, col, d, nd = poly[front], row[front], col[front], d[front], nd[front]
             oc = polys.centroid[poly] - cam.eye
-            t, terr = plane_distance(polys.normal[poly], oc, nd, mag[poly], eye_norm, 0.0)
-            ahead = t > terr
-            poly, row, col, d, t, terr = (a[ahead] for a in (poly, row, col, d, t, terr))
-            u, w = basis(d)
-            eye = np.broadcast_to(cam.eye, d.shape)
-            inside = test_d_inside(polys, poly, eye, u, w)
-            pix = row[inside] * W + col[inside]
-            poly, t, terr = poly[inside], t[inside], terr[inside]
+            with np.errstate(divide="ignore", invalid="ignore"):
+                t, terr = plane_distance(polys.normal[poly], oc, nd, mag[poly], eye_norm, 0.0)
+            ahead = (nd != 0) & (t > terr)
+            pix = row[ahead] * W + col[ahead]
+            poly, t, terr = poly[ahead], t[ahead], terr[ahead]
             _merge(ids, depth, pix, poly, t, terr, rank)
         tested += total
     if stats is not None:

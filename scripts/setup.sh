@@ -16,7 +16,8 @@ fi
 stamp=.venv/.raytree-installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   .venv/bin/python -m pip install -q --upgrade pip
-  .venv/bin/python -m pip install -q -e ".[dev]"
+  # compat mode: a plain .pth with the repo root, robust to packages added after install
+  .venv/bin/python -m pip install -q -e ".[dev]" --config-settings editable_mode=compat
   touch "$stamp"
 fi
 
