@@ -19,7 +19,7 @@ def roots_per_chunk(scene) -> int:
     return max(256, ROOTS_PER_CHUNK // min(growth, 1 << 7))
 
 
-def trace_pixels(scene, ids, depth, pix, stats, monitor, fraction=(0.0, 1.0)):
+def trace_pixels(scene, ids, depth, pix, stats, monitor, search, fraction=(0.0, 1.0)):
     """Colours of the pixels ``pix`` (flat indices) from their primary hits, chunk by chunk."""
     cam = scene.camera
     W = cam.width
@@ -34,12 +34,12 @@ def trace_pixels(scene, ids, depth, pix, stats, monitor, fraction=(0.0, 1.0)):
         rows, cols = np.divmod(chunk, W)
         rays = Rays.make(cam.eye, cam.directions(rows, cols))
         colour[s : s + step], signature[s : s + step] = trace(
-            scene, rays, ids.ravel()[chunk], depth.ravel()[chunk], stats, monitor
+            scene, rays, ids.ravel()[chunk], depth.ravel()[chunk], stats, monitor, search
         )
     return colour, signature
 
 
-def render_a(scene, stats, monitor):
+def render_a(scene, stats, monitor, search):
     cam = scene.camera
     H, W = cam.height, cam.width
     with stats.phase("shooting_rays"):
@@ -48,5 +48,5 @@ def render_a(scene, stats, monitor):
     stats.rays["primary"] += len(pix)
     image = np.empty((H * W, 3))
     image[:] = scene.background
-    image[pix], _ = trace_pixels(scene, ids, depth, pix, stats, monitor, (0.05, 1.0))
+    image[pix], _ = trace_pixels(scene, ids, depth, pix, stats, monitor, search, (0.05, 1.0))
     return image.reshape(H, W, 3), ids

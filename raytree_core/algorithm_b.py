@@ -50,9 +50,9 @@ class _Corners:
     """Colours of the corner rays traced so far, keyed by (polygon, pixel): a corner shared by
     two cells of the same polygon, or needed again after a split, is traced once."""
 
-    def __init__(self, scene, ids, depth, stats, monitor):
+    def __init__(self, scene, ids, depth, stats, monitor, search):
         self.scene, self.ids, self.depth = scene, ids.ravel(), depth.ravel()
-        self.stats, self.monitor = stats, monitor
+        self.stats, self.monitor, self.search = stats, monitor, search
         cam = scene.camera
         self.npix = cam.width * cam.height
         self.keys = np.zeros(0, dtype=np.int64)
@@ -91,7 +91,7 @@ class _Corners:
             sel = idx[s : s + step]
             rays = Rays.make(cam.eye, d[sel])
             colour[sel], signature[sel] = trace(
-                scene, rays, poly[sel], t[sel], self.stats, self.monitor
+                scene, rays, poly[sel], t[sel], self.stats, self.monitor, self.search
             )
         self.stats.rays["primary"] += len(idx)
         self.stats.count("corner_rays_off_polygon", int(np.count_nonzero(valid & ~seen)))
@@ -117,7 +117,9 @@ def _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n, W, H):
     return np.stack([cp, y0, y1, x0, x1], axis=1), pix_cell.ravel()
 
 
-def render_b(scene, stats, monitor, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE):
+def render_b(
+    scene, stats, monitor, search, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE
+):
     cam = scene.camera
     H, W = cam.height, cam.width
     with stats.phase("shooting_rays"):
@@ -131,7 +133,7 @@ def render_b(scene, stats, monitor, n: int, adaptive: bool = False, tolerance=DE
     rows, cols = np.divmod(pix, W)
     r0, r1, c0, c1 = cam.envelopes(scene.polygons)
     cells, pix_cell = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n, W, H)
-    corners = _Corners(scene, ids, depth, stats, monitor)
+    corners = _Corners(scene, ids, depth, stats, monitor, search)
     exact = np.zeros(len(pix), dtype=bool)  # pixels traced one by one
     level = 0
     while True:
@@ -166,7 +168,7 @@ def render_b(scene, stats, monitor, n: int, adaptive: bool = False, tolerance=DE
     image[pix] = blend(c[0], c[1], c[2], c[3], u, w)
     if exact.any():
         ex = pix[exact]
-        image[ex], _ = trace_pixels(scene, ids, depth, ex, stats, monitor)
+        image[ex], _ = trace_pixels(scene, ids, depth, ex, stats, monitor, search)
         stats.rays["primary"] += len(ex)
     stats.count("pixels_traced_exactly", int(exact.sum()))
     stats.count("primary_rays_saved", len(pix) - stats.rays["primary"])

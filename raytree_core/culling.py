@@ -97,9 +97,72 @@ def crossing_inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     # Where the edge meets y = 0: x = (x*y2 - y*x2) / (y2 - y). Its sign is that of the
     # numerator times that of the denominator. Computed this way an edge walked in the opposite
     # direction (by the neighbour that shares it) gives exactly the opposite numbers: watertight.
-    e = x * y2 - y * x2
+    # The numerator's sign is taken exactly (cross_sign): rounded, it is wrong for points within
+    # a few ulps of an edge, and the point would fall on the wrong side of its own polygon.
+    e = cross_sign(x, y2, y, x2)
     right = np.where(y2 > y, e > 0, e < 0)
     return (np.count_nonzero(crosses & right, axis=1) & 1).astype(bool)
+
+
+_SPLITTER = 134217729.0  # 2^27 + 1, Veltkamp's split of a double into two 26-bit halves
+
+
+def _two_product(a, b):
+    """a * b = p + q exactly (Dekker), barring overflow and underflow."""
+    p = a * b
+    c = _SPLITTER * a
+    a_hi = c - (c - a)
+    a_lo = a - a_hi
+    c = _SPLITTER * b
+    b_hi = c - (c - b)
+    b_lo = b - b_hi
+    q = a_lo * b_lo - (((p - a_hi * b_hi) - a_lo * b_hi) - a_hi * b_lo)
+    return p, q
+
+
+def _two_sum(a, b):
+    """a + b = s + r exactly (Knuth)."""
+    s = a + b
+    bv = s - a
+    av = s - bv
+    return s, (a - av) + (b - bv)
+
+
+def cross_sign(a, b, c, d) -> np.ndarray:
+    """The exact sign (-1, 0, 1) of a*b - c*d for arrays of doubles.
+
+    A floating-point filter first (the rounded difference is off by at most 2 ulps of
+    |a*b| + |c*d|); where the rounded value is within that bound of 0, the products are taken
+    exactly as sums of two doubles and their difference as a four-term non-overlapping
+    expansion (Shewchuk, "Adaptive Precision Floating-Point Arithmetic", 1997), whose sign is
+    that of its largest nonzero term. Each row of values is first scaled by a power of two
+    (exact) so that no product overflows or underflows; the result is exact unless one nonzero
+    value is below 2^-450 times the largest of its four (far beyond any scene's detail).
+    """
+    a, b, c, d = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (a, b, c, d)))
+    ab, cd = a * b, c * d
+    e = ab - cd
+    sign = np.sign(e)
+    unsure = np.abs(e) <= 4 * EPS * (np.abs(ab) + np.abs(cd))
+    if not unsure.any():
+        return sign
+    a, b, c, d = a[unsure], b[unsure], c[unsure], d[unsure]
+    big = np.maximum(np.maximum(np.abs(a), np.abs(b)), np.maximum(np.abs(c), np.abs(d)))
+    _, k = np.frexp(big)  # big = f * 2^k with f in [0.5, 1); 0 gives k = 0
+    a, b, c, d = (np.ldexp(v, -k) for v in (a, b, c, d))
+    p1, q1 = _two_product(a, b)
+    p2, q2 = _two_product(c, d)
+    # (p1 + q1) - (p2 + q2) as the expansion x3 + x2 + x1 + x0 (Two_Two_Diff), increasing
+    # magnitude from x0, non-overlapping: the sign of the largest nonzero term is the sign.
+    i, x0 = _two_sum(q1, -q2)
+    j, x1 = _two_sum(p1, i)
+    k2, x1b = _two_sum(x1, -p2)
+    x3, x2 = _two_sum(j, k2)
+    exact = np.zeros(len(a))
+    for term in (x0, x1b, x2, x3):  # the largest nonzero term, last wins
+        exact = np.where(term != 0, np.sign(term), exact)
+    sign[unsure] = exact
+    return sign
 
 
 def _by_bucket(polygons, pi):

@@ -124,3 +124,22 @@ def transmittance(rays: Rays, polygons, kt_of_polygon: np.ndarray, counters: Cul
     for ri, pi, _t, _terr in candidate_hits(rays, polygons, counters):
         np.multiply.at(S, ri, kt_of_polygon[pi])
     return S
+
+
+class BruteForce:
+    """The paper's search (Algorithms A and B): every ray against every polygon.
+
+    The ray tree and the shading ask a *search* object for hits, so that another search (the
+    octree of Algorithms C and D) can take its place without changing them.
+    """
+
+    name = "brute force"
+
+    def __init__(self, polygons):
+        self.polygons = polygons
+
+    def intersect(self, rays: Rays, counters: CullingCounters):
+        return intersect(rays, self.polygons, counters)
+
+    def transmittance(self, rays: Rays, kt_of_polygon: np.ndarray, counters: CullingCounters):
+        return transmittance(rays, self.polygons, kt_of_polygon, counters)

@@ -70,14 +70,34 @@ class Light:
             return np.ones(len(points))
         rel = points - self.position
         if self.kind == "spot":
-            return spot_edge(rel, self.direction, self.cos_half, self.blend)
+            half = np.radians(self.angle_deg) / 2
+            return spot_edge(rel, self.direction, self.cos_half, self.blend, half_angle=half)
         # Flap: the prism of cross-section size along (right, up), extending along direction.
         z = rel @ self.direction
         x = rel @ self.right
         y = rel @ self.up
         half = self.size / 2
         inside = (z > 0) & (np.abs(x) <= half[0]) & (np.abs(y) <= half[1])
+        # A flap of zero width has no cross-section: it lights nothing (the closed test above
+        # would light the points that happen to round onto its axis, a speckle).
+        inside &= bool((half > 0).all())
         return inside.astype(np.float64)
+
+
+def _spot_edge_angles(rel, axis, half, blend):
+    """spot_edge from angles (see there); identical to the cosine form in exact arithmetic."""
+    along = rel @ axis
+    across = np.linalg.norm(np.cross(rel, axis), axis=-1)
+    theta = np.arctan2(across, along)
+    apex = (along == 0) & (across == 0)
+    omc_t = 2 * np.sin(theta / 2) ** 2  # 1 - cos(theta), without cancellation
+    omc_h = 2 * np.sin(half / 2) ** 2
+    width = omc_h * blend
+    if width > 0:
+        out = smoothstep((omc_h - omc_t) / width)
+    else:  # blend 0, or a cone so narrow that its width underflows: a hard edge
+        out = (theta < half).astype(np.float64)
+    return np.where(apex, 0.0, out)
 
 
 def smoothstep(x: np.ndarray) -> np.ndarray:
@@ -85,13 +105,22 @@ def smoothstep(x: np.ndarray) -> np.ndarray:
     return x * x * (3 - 2 * x)
 
 
-def spot_edge(rel: np.ndarray, axis: np.ndarray, cos_half: float, blend: float) -> np.ndarray:
+def spot_edge(
+    rel: np.ndarray, axis: np.ndarray, cos_half: float, blend: float, half_angle=None
+) -> np.ndarray:
     """Blender's spot cone: 1 inside, 0 outside, softened over the fraction ``blend``.
 
     Cycles (intern/cycles/kernel/light/spot.h, ``spot_attenuation``) evaluates
     ``smoothstep(0, 1, (cos(theta) - cos_half) / ((1 - cos_half) * blend))``; blend 0 is a hard
     edge. Points at the apex (rel = 0) are outside: they have no direction from the light.
+
+    With ``half_angle`` (radians) the same function is evaluated in a form that stays accurate
+    for narrow cones: cos(x) rounds to 1 for x below about 1e-8 rad, so the cosine form lights
+    nothing (not even the axis) and its blend divides 0 by 0. Here theta comes from atan2 of
+    the sine and cosine parts and 1 - cos(x) is taken as 2 sin^2(x / 2).
     """
+    if half_angle is not None:
+        return _spot_edge_angles(rel, axis, float(half_angle), blend)
     dist = np.linalg.norm(rel, axis=-1)
     with np.errstate(invalid="ignore", divide="ignore"):
         cos_theta = np.where(dist > 0, (rel @ axis) / np.where(dist > 0, dist, 1), -1.0)

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .intersect import intersect
+from .intersect import BruteForce
 from .rays import EPS, Rays, reflect, refract
 from .shading import local_colour
 
@@ -86,7 +86,7 @@ def _mix(a: np.ndarray, b) -> np.ndarray:
         return x ^ (x >> np.uint64(29))
 
 
-def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=None):
+def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=None, search=None):
     """Colours of a batch of roots whose hits are known (polygon ``poly`` at distance ``t``).
 
     Returns (colour (N, 3), signature (N,) uint64). The signature hashes what each tree saw
@@ -94,6 +94,7 @@ def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=Non
     the same signature had trees of the same shape (adaptive B uses it).
     """
     m = scene.materials
+    search = search or BruteForce(scene.polygons)
     levels = []
     level = Level(
         root=np.arange(len(poly)),
@@ -108,7 +109,7 @@ def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=Non
     for depth in range(1, scene.max_depth + 1):
         with stats.phase("intersections_colour_shadows"):
             hits = hit_points(scene, level)
-            level.colour, lit = local_colour(scene, hits, stats)
+            level.colour, lit = local_colour(scene, hits, stats, search)
             level.signature = _mix(_mix(level.poly, lit), level.kind)
         levels.append(level)
         if depth == scene.max_depth or not (reflects or transmits):
@@ -116,7 +117,7 @@ def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=Non
         if monitor is not None:
             monitor.check()
         with stats.phase("shooting_rays"):
-            level = _spawn(scene, level, hits, stats)
+            level = _spawn(scene, level, hits, stats, search)
         if level is None:
             break
     with stats.phase("reflected_transmitted_contribution"):
@@ -132,7 +133,7 @@ def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=Non
     return levels[0].colour, levels[0].signature
 
 
-def _spawn(scene, level: Level, hits: Hits, stats) -> Level | None:
+def _spawn(scene, level: Level, hits: Hits, stats, search) -> Level | None:
     """The next level: reflected and transmitted rays, their nearest hits, misses dropped."""
     m = scene.materials
     ks, kt, ior = m.ks[hits.material], m.kt[hits.material], m.ior[hits.material]
@@ -165,7 +166,7 @@ def _spawn(scene, level: Level, hits: Hits, stats) -> Level | None:
         origin_error=hits.point_error[parent],
         skip=hits.poly[parent],
     )
-    hp, ht = intersect(rays, scene.polygons, stats.culling)
+    hp, ht = search.intersect(rays, stats.culling)
     hit = np.nonzero(hp >= 0)[0]
     if len(hit) == 0:
         return None

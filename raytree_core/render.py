@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .algorithm_a import render_a
+from .intersect import BruteForce
 from .scene import Scene, load_scene
 from .stats import Monitor, RenderStats
 
@@ -32,8 +33,9 @@ def render(scene, algorithm: str = "A", mesh: int = 4, progress=None, cancel=Non
         raise ValueError(f"unknown algorithm '{algorithm}' (one of {', '.join(ALGORITHMS)})")
     monitor = Monitor(progress, cancel)
     stats = RenderStats(scene, algorithm)
+    search = BruteForce(scene.polygons)
     if algorithm == "A":
-        image, ids = render_a(scene, stats, monitor)
+        image, ids = render_a(scene, stats, monitor, search)
     else:
         from .algorithm_b import render_b
 
@@ -41,7 +43,7 @@ def render(scene, algorithm: str = "A", mesh: int = 4, progress=None, cancel=Non
             raise ValueError(f"mesh size must be a whole number >= 1, got {mesh!r}")
         stats.extra["mesh"] = int(mesh)
         image, ids = render_b(
-            scene, stats, monitor, int(mesh), adaptive=algorithm != "B", **options
+            scene, stats, monitor, search, int(mesh), adaptive=algorithm != "B", **options
         )
     monitor.progress(1.0, "done")
     result_stats = stats.finish()

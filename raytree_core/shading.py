@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from .intersect import transmittance
 from .rays import Rays
 
 
@@ -26,7 +25,7 @@ def phong(color, kd, ks, shininess, n_dot_l, r_dot_v, light):
     return light * (diffuse + specular)
 
 
-def local_colour(scene, hits, stats):
+def local_colour(scene, hits, stats, search):
     """Local colour of each hit and, per light, whether the light reached it (for adaptive B).
 
     ``hits`` has point, normal (facing the incoming ray), view (unit, towards the ray's origin),
@@ -60,7 +59,7 @@ def local_colour(scene, hits, stats):
             P[idx], L[idx], tmax=dist[idx], origin_error=hits.point_error[idx], skip=hits.poly[idx]
         )
         stats.rays["shadow"] += len(idx)
-        S = transmittance(shadow_rays, scene.polygons, kt_poly, stats.culling)
+        S = search.transmittance(shadow_rays, kt_poly, stats.culling)
         lit_bits[idx] |= np.where(S > 0, 1 << min(li, 62), 0)
         nl = n_dot_l[idx]
         R = 2 * nl[:, None] * N[idx] - L[idx]

@@ -1,0 +1,199 @@
+"""Mesh-size comparison: error against run time of B and adaptive B for several n, against A.
+
+``compare_mesh_sizes(scene, sizes, out_dir)`` renders A once, then B and B-adaptive for each n,
+and measures each render's wall time and rays and its error against A (metrics.py). With an
+``out_dir`` it writes ``results.json`` (one record per render), ``report.md`` (a table like the
+paper's Table 3 with the errors, and the analogue of its Table 1), a difference heat map per
+render, and, when given a ``plot`` function (scripts/compare_mesh_sizes.py passes one made with
+matplotlib), ``error_vs_time.png``. numpy and the standard library only, so Blender's Python can
+run it too.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+import numpy as np
+
+from .imageio import png_bytes, write_bytes
+from .metrics import image_errors, silhouette_band
+from .render import render
+from .scene import Scene, load_scene
+
+DEFAULT_SIZES = (2, 3, 4, 5, 6, 7, 8)
+
+
+def _timed(scene, algorithm, mesh, repeats):
+    """The render and its best wall time over ``repeats`` runs (the least disturbed one)."""
+    best, result = np.inf, None
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        result = render(scene, algorithm=algorithm, mesh=mesh)
+        best = min(best, time.perf_counter() - t0)
+    return result, best
+
+
+def heat_map(diff: np.ndarray, scale: float) -> np.ndarray:
+    """|difference| (H, W) as an 8-bit RGB heat map: black (0) to red, yellow, white (scale)."""
+    x = np.clip(diff / scale if scale > 0 else np.zeros_like(diff), 0, 1)
+    r = np.clip(3 * x, 0, 1)
+    g = np.clip(3 * x - 1, 0, 1)
+    b = np.clip(3 * x - 2, 0, 1)
+    return np.round(np.stack([r, g, b], axis=-1) * 255).astype(np.uint8)
+
+
+def table1_pixels(ids: np.ndarray, n: int, count: int = 8) -> list[tuple[int, int]]:
+    """Pixels as the paper's Table 1 seems to take them: inside a polygon, away from its edges,
+    and (for n > 1) interpolated by B rather than traced, spread evenly over the image."""
+    H, W = ids.shape
+    ok = (ids >= 0) & ~silhouette_band(ids, width=2)
+    rows, cols = np.mgrid[0:H, 0:W]
+    if n > 1:
+        ok &= (rows % n != 0) & (cols % n != 0)
+    flat = np.flatnonzero(ok)
+    if len(flat) == 0:
+        return []
+    pick = flat[np.linspace(0, len(flat) - 1, min(count, len(flat))).astype(int)]
+    return [(int(r), int(c)) for r, c in zip(*np.divmod(pick, W), strict=True)]
+
+
+def compare_mesh_sizes(
+    scene,
+    sizes=DEFAULT_SIZES,
+    out_dir=None,
+    adaptive=True,
+    repeats=1,
+    plot=None,
+    progress=None,
+    table1_mesh=4,
+) -> dict:
+    """Renders A, then B (and B-adaptive) for each n in ``sizes``; returns the results dict."""
+    if not isinstance(scene, Scene):
+        scene = load_scene(scene)
+    sizes = [int(n) for n in sizes]
+    for n in sizes:
+        if n < 1:
+            raise ValueError(f"mesh sizes must be >= 1, got {n}")
+    runs = [("B", n) for n in sizes] + ([("B-adaptive", n) for n in sizes] if adaptive else [])
+    total = 1 + len(runs)
+
+    def step(k, what):
+        if progress is not None:
+            progress(k / total, what)
+
+    step(0, "A")
+    ref, t_ref = _timed(scene, "A", 1, repeats)
+    band = silhouette_band(ref.polygon_ids)
+    records = [_record("A", 1, ref, t_ref, ref, t_ref, band)]
+    images = {}
+    for k, (alg, n) in enumerate(runs, start=1):
+        step(k, f"{alg} n={n}")
+        res, t = _timed(scene, alg, n, repeats)
+        records.append(_record(alg, n, res, t, ref, t_ref, band))
+        images[(alg, n)] = res.image
+    t1_mesh = table1_mesh if ("B", table1_mesh) in images else (sizes[0] if sizes else None)
+    table1 = []
+    if t1_mesh is not None:
+        b_img = images[("B", t1_mesh)]
+        for r, c in table1_pixels(ref.polygon_ids, t1_mesh):
+            a_val = float(ref.image[r, c].mean())
+            b_val = float(b_img[r, c].mean())
+            pct = abs(a_val - b_val) / a_val * 100 if a_val > 0 else 0.0
+            table1.append({"pixel": [r, c], "A": a_val, "B": b_val, "difference_pct": pct})
+    results = {
+        "scene": scene.source,
+        "image": {"width": scene.camera.width, "height": scene.camera.height},
+        "polygons": len(scene.polygons),
+        "lights": len(scene.lights),
+        "max_depth": scene.max_depth,
+        "sizes": sizes,
+        "repeats": repeats,
+        "records": records,
+        "table1": {"mesh": t1_mesh, "pixels": table1},
+    }
+    if out_dir is not None:
+        _write(results, out_dir, ref, images, plot)
+    step(total, "done")
+    return results
+
+
+def _record(alg, n, res, seconds, ref, t_ref, band) -> dict:
+    rays = res.stats["rays"]
+    return {
+        "algorithm": alg,
+        "mesh": n,
+        "seconds": seconds,
+        "speedup": t_ref / seconds if seconds > 0 else float("inf"),
+        "rays": dict(rays),
+        "ray_ratio": ref.stats["rays"]["primary"] / max(1, rays["primary"]),
+        "errors": image_errors(res.image, ref.image),
+        "errors_without_edges": image_errors(res.image, ref.image, ~band),
+        "phases": res.stats["seconds"],
+    }
+
+
+def _name(alg, n):
+    return f"{alg.replace('-adaptive', '_adaptive')}_n{n}"
+
+
+def _write(results, out_dir, ref, images, plot):
+    os.makedirs(out_dir, exist_ok=True)
+    diffs = {key: np.abs(img - ref.image).max(axis=-1) for key, img in images.items()}
+    scale = max((float(d.max()) for d in diffs.values()), default=0.0)
+    for (alg, n), d in diffs.items():
+        path = os.path.join(out_dir, f"diff_{_name(alg, n)}.png")
+        write_bytes(path, png_bytes(heat_map(d, scale)))
+    for rec in results["records"]:
+        if rec["algorithm"] != "A":
+            rec["heat_map"] = f"diff_{_name(rec['algorithm'], rec['mesh'])}.png"
+    results["heat_map_scale"] = scale
+    if plot is not None:
+        plot(results, os.path.join(out_dir, "error_vs_time.png"))
+        results["plot"] = "error_vs_time.png"
+    write_bytes(
+        os.path.join(out_dir, "results.json"), (json.dumps(results, indent=2) + "\n").encode()
+    )
+    write_bytes(os.path.join(out_dir, "report.md"), report_markdown(results).encode())
+
+
+def report_markdown(results: dict) -> str:
+    img = results["image"]
+    lines = [
+        "# Mesh-size comparison: error against run time",
+        "",
+        f"Scene `{results['scene']}`: {img['width']}x{img['height']}, {results['polygons']} "
+        f"polygons, {results['lights']} lights, tree depth {results['max_depth']}. "
+        f"Errors against A on linear values; times are the best of {results['repeats']} run(s) "
+        "measured in this one run.",
+        "",
+        "| algorithm | n | primary rays | total rays | rays_A/rays | seconds | T_A/T | mean abs "
+        "| RMSE | rel. MSE | max | p99 | > 4/255 | PSNR dB |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in results["records"]:
+        e = r["errors"]
+        lines.append(
+            f"| {r['algorithm']} | {r['mesh']} | {r['rays']['primary']} | {r['rays']['total']} "
+            f"| {r['ray_ratio']:.2f} | {r['seconds']:.3f} | {r['speedup']:.2f} "
+            f"| {e['mean_abs']:.2e} | {e['rmse']:.2e} | {e['rel_mse']:.2e} | {e['max']:.3f} "
+            f"| {e['p99']:.3f} | {e['share_visible'] * 100:.2f}% | {e['psnr_db']:.1f} |"
+        )
+    t1 = results["table1"]
+    if t1["pixels"]:
+        lines += [
+            "",
+            f"## Analogue of the paper's Table 1 (A and B with n = {t1['mesh']}, mean of RGB)",
+            "",
+            "| pixel (row, col) | A | B | difference (%) |",
+            "|---|---|---|---|",
+        ]
+        for p in t1["pixels"]:
+            lines.append(
+                f"| {p['pixel'][0]}, {p['pixel'][1]} | {p['A']:.5f} | {p['B']:.5f} "
+                f"| {p['difference_pct']:.5f} |"
+            )
+    if "plot" in results:
+        lines += ["", f"![error against time]({results['plot']})"]
+    return "\n".join(lines) + "\n"
