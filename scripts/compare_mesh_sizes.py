@@ -1,0 +1,158 @@
+"""Error against run time for Algorithm B's mesh sizes n (issue: the mesh-size comparison).
+
+    python scripts/compare_mesh_sizes.py SCENE.json [--sizes 2,3,4,5,6,7,8] [--out DIR]
+        [--width W --height H] [--repeats K] [--no-adaptive]
+
+Renders A once and B and B-adaptive for each n, and writes DIR/results.json, DIR/report.md,
+DIR/error_vs_time.png (matplotlib) and a difference heat map per render.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+
+from raytree_core import SceneError, load_scene  # noqa: E402
+from raytree_core.compare import DEFAULT_SIZES, compare_mesh_sizes  # noqa: E402
+
+
+def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
+    """Error (log scale) against seconds, one labelled point per render."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    ref = results["records"][0]
+    ax.axvline(ref["seconds"], color="grey", ls="--", lw=1)
+    ax.annotate(
+        "A (reference)",
+        (ref["seconds"], 0.02),
+        xycoords=("data", "axes fraction"),
+        rotation=90,
+        ha="right",
+        va="bottom",
+        fontsize=8,
+        color="grey",
+    )
+    # A log axis cannot show an error of 0 (B with n = 2 traces every pixel, so it is exactly
+    # A): such points are drawn on a floor line a decade below the smallest positive error and
+    # labelled "exact", rather than silently falling off the plot.
+    recs_all = [r for r in results["records"] if r["algorithm"] != "A"]
+    positive = [r["errors"][metric] for r in recs_all if r["errors"][metric] > 0]
+    floor = min(positive) / 10 if positive else 1e-6
+    for alg, style in (("B", "o-"), ("B-adaptive", "s--")):
+        recs = [r for r in recs_all if r["algorithm"] == alg]
+        if not recs:
+            continue
+        xs = [r["seconds"] for r in recs]
+        ys = [max(r["errors"][metric], floor) for r in recs]
+        ax.plot(xs, ys, style, label=alg)
+        for r, x, y in zip(recs, xs, ys, strict=True):
+            exact = r["errors"][metric] == 0
+            ax.annotate(
+                f"n={r['mesh']}" + (" (exact)" if exact else ""),
+                (x, y),
+                textcoords="offset points",
+                xytext=(4, 4),
+                fontsize=8,
+            )
+    ax.axhline(floor, color="grey", ls=":", lw=1)
+    ax.annotate(
+        "error 0 (exact)",
+        (0.01, floor),
+        xycoords=("axes fraction", "data"),
+        va="bottom",
+        fontsize=8,
+        color="grey",
+    )
+    ax.set_yscale("log")
+    ax.set_ylim(bottom=floor / 2)
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel(f"{metric.upper()} against A (linear)")
+    img = results["image"]
+    ax.set_title(f"Error against time, {img['width']}x{img['height']}")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description="error against run time of B's mesh sizes")
+    p.add_argument("scene")
+    p.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)))
+    p.add_argument("--out", default="out/mesh_sizes")
+    p.add_argument("--width", type=int)
+    p.add_argument("--height", type=int)
+    p.add_argument("--repeats", type=int, default=1, help="time each render K times, keep the best")
+    p.add_argument("--no-adaptive", action="store_true")
+    args = p.parse_args(argv)
+    try:
+        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
+    except ValueError:
+        print(
+            f"compare_mesh_sizes: error: --sizes: not a list of integers: {args.sizes}",
+            file=sys.stderr,
+        )
+        return 2
+    if not sizes or min(sizes) < 1:
+        print("compare_mesh_sizes: error: --sizes: mesh sizes must be >= 1", file=sys.stderr)
+        return 2
+    try:
+        import json
+
+        if args.width or args.height:
+            with open(args.scene) as fh:
+                data = json.load(fh)
+            data["camera"]["width"] = args.width or data["camera"]["width"]
+            data["camera"]["height"] = args.height or data["camera"]["height"]
+            scene = load_scene(data)
+            scene.source = args.scene
+        else:
+            scene = load_scene(args.scene)
+    except SceneError as exc:
+        print(str(exc), file=sys.stderr)
+        return 2
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        print(f"{args.scene}: error: cannot read the scene ({exc})", file=sys.stderr)
+        return 2
+    try:
+        import matplotlib  # noqa: F401
+
+        plot = plot_error_vs_time
+    except ImportError:
+        print(
+            "compare_mesh_sizes: matplotlib is not installed: no error_vs_time.png", file=sys.stderr
+        )
+        plot = None
+
+    def progress(f, what):
+        print(f"compare_mesh_sizes: {f * 100:5.1f}% {what}", file=sys.stderr)
+
+    results = compare_mesh_sizes(
+        scene,
+        sizes,
+        args.out,
+        adaptive=not args.no_adaptive,
+        repeats=args.repeats,
+        plot=plot,
+        progress=progress,
+    )
+    with open(os.path.join(args.out, "report.md")) as fh:
+        print(fh.read())
+    print(
+        f"wrote {args.out}/results.json, report.md" + (", error_vs_time.png" if plot else ""),
+        file=sys.stderr,
+    )
+    del results
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
