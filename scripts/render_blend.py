@@ -1,0 +1,159 @@
+"""Render a .blend with the RayTree add-on, headless, with the core's command-line flags.
+
+    blender -b scene.blend --python scripts/render_blend.py -- --algorithm B --mesh 4 \
+        --out out.png [--stats stats.json] [--aov-polygon ids.npy]
+    python scripts/render_blend.py scene.blend --algorithm B --mesh 4 --out out.png   # bpy module
+
+The render goes through the RayTree render engine exactly as F12 does (Blender's render
+depsgraph: render visibility, render modifier levels), with the algorithm and mesh size given
+here instead of the ones saved in the file; the .blend itself is never saved. IMAGE by its
+extension: .png (8-bit, sRGB-encoded) or .npy (float32 linear, row 0 at the top), written by the
+core's writers. Exit status: 0 on success, 2 for bad input (one line on stderr, no traceback, no
+file written), 1 for a cancelled or failed render.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PROG = "render_blend"
+
+
+class BadInput(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line, not a usage block
+        raise BadInput(message)
+
+
+def parse(argv):
+    p = _Parser(prog=PROG, description=__doc__.split("\n")[0])
+    p.add_argument("blend", nargs="?", help="the .blend (bpy-module mode only)")
+    # Checked against the core's list once the add-on is imported (the core may have more).
+    p.add_argument("--algorithm", "-a", default="A", help="A, B, B-adaptive (the core's names)")
+    p.add_argument("--mesh", "-n", type=int, default=4, help="mesh size n of Algorithm B")
+    p.add_argument("--out", "-o", required=True, help="image: .png or .npy")
+    p.add_argument("--stats", help="write the render's statistics as JSON")
+    p.add_argument("--aov-polygon", help="write the polygon id seen at each pixel (.npy)")
+    return p.parse_args(argv)
+
+
+def check_writable(path, what, extensions):
+    folder = os.path.dirname(os.path.abspath(path))
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in extensions:
+        raise BadInput(
+            f"{path}: {what}: unknown extension {ext or '(none)'} (use {' or '.join(extensions)})"
+        )
+    if not os.path.isdir(folder):
+        raise BadInput(f"{path}: {what}: the folder {folder} does not exist")
+    if not os.access(folder, os.W_OK):
+        raise BadInput(f"{path}: {what}: the folder {folder} is not writable")
+
+
+def in_blender_binary():
+    """True when run by the blender executable (--python), False with the bpy module."""
+    return "--python" in sys.argv or "-P" in sys.argv
+
+
+def blend_given_to_blender():
+    """The .blend that blender was started with (the argument before --python), or None."""
+    args = sys.argv[: sys.argv.index("--")] if "--" in sys.argv else sys.argv
+    blends = [a for a in args[1:] if a.lower().endswith(".blend")]
+    return blends[0] if blends else None
+
+
+def main():
+    if in_blender_binary():
+        args = parse(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else [])
+        if args.blend:
+            raise BadInput("give the .blend to blender, before --python")
+        blend = blend_given_to_blender()
+    else:
+        args = parse(sys.argv[1:])
+        blend = args.blend
+    if not blend:
+        raise BadInput("no .blend given")
+    if not os.path.isfile(blend):
+        raise BadInput(f"{blend}: no such file")
+    if not 2 <= args.mesh <= 64:  # the panel's Mesh Size range; n = 1 would be A's ray per pixel
+        raise BadInput(f"--mesh: must be 2 to 64, got {args.mesh}")
+    check_writable(args.out, "--out", (".png", ".npy"))
+    if args.stats:
+        check_writable(args.stats, "--stats", (".json",))
+    if args.aov_polygon:
+        check_writable(args.aov_polygon, "--aov-polygon", (".npy",))
+
+    import bpy
+
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    import addon
+    from addon import engine
+    from addon.core import core
+    from addon.props import CORE_ALGORITHM
+
+    names = list(CORE_ALGORITHM.values())
+    if args.algorithm not in names:
+        raise BadInput(f"--algorithm: unknown '{args.algorithm}' (one of {', '.join(names)})")
+    # Registered before the file is opened (bpy module), so Blender finds the file's engine.
+    addon.register()
+    try:
+        if not in_blender_binary():
+            try:
+                bpy.ops.wm.open_mainfile(filepath=os.path.abspath(blend))
+            except RuntimeError as exc:
+                reason = str(exc).strip().splitlines()[-1]
+                raise BadInput(f"{blend}: cannot open ({reason})") from None
+        if os.path.abspath(bpy.data.filepath) != os.path.abspath(blend):
+            raise BadInput(f"{blend}: Blender could not open it")
+        scene = bpy.context.scene
+        scene.render.engine = "RAYTREE"
+        scene.raytree.algorithm = {v: k for k, v in CORE_ALGORITHM.items()}[args.algorithm]
+        scene.raytree.mesh = args.mesh
+        try:
+            bpy.ops.render.render()
+        except RuntimeError as exc:  # Blender 5 raises the engine's ERROR report; LAST has it
+            if engine.LAST.get("status") != "error":
+                engine.LAST.update(status="error", message=str(exc).strip().splitlines()[-1])
+        last = dict(engine.LAST)
+    finally:
+        addon.unregister()
+    if last.get("status") == "error":
+        raise BadInput(f"{blend}: {last['message']}")
+    if last.get("status") != "ok":
+        print(f"{PROG}: {blend}: the render was {last.get('status') or 'not run'}", file=sys.stderr)
+        return 1
+    from importlib import import_module
+
+    imageio = import_module(core.__name__ + ".imageio")
+    result = last["result"]
+    for text in last.get("warnings", []):
+        print(f"{PROG}: warning: {text}", file=sys.stderr)
+    imageio.write_image(args.out, result.image)
+    if args.aov_polygon:
+        imageio.write_array(args.aov_polygon, result.polygon_ids)
+    if args.stats:
+        text = json.dumps(result.stats, indent=2, default=float) + "\n"
+        imageio.write_bytes(args.stats, text.encode("utf-8"))
+    print(f"{PROG}: wrote {args.out}", file=sys.stderr)
+    return 0
+
+
+if __name__ == "__main__":
+    try:
+        code = main()
+    except BadInput as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        code = 2
+    except OSError as exc:
+        print(f"{PROG}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        code = 2
+    sys.stdout.flush()
+    sys.exit(code)

@@ -1,0 +1,833 @@
+"""The add-on's checks, written once and run in both Blender lanes.
+
+Each ``check_*`` function starts from Blender's empty factory scene (the caller resets it),
+builds what it needs with bpy, and asserts. The bpy 5.0 lane (test_bpy_lane.py) runs them
+in-process under pytest; the Debian Blender 3.4 lane (test_cli_lane.py) runs them all inside one
+``blender -b --factory-startup --python cli_driver.py`` and pytest asserts on each outcome.
+This module imports nothing from pytest: it must also run inside Debian's Blender.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+
+import bpy
+import numpy as np
+from mathutils import Vector
+
+from addon import engine, export, rendering
+from addon.core import core
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+W, H = 48, 36  # small renders keep both lanes fast
+
+
+class Skip(Exception):
+    """A check that cannot run here (e.g. a core without Algorithm B yet)."""
+
+
+# ---------------------------------------------------------------- building scenes
+
+
+def add_mesh(name, verts, faces, location=(0, 0, 0), scale=(1, 1, 1), materials=()):
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(v) for v in verts], [], [tuple(f) for f in faces])
+    me.update()
+    for mat in materials:
+        me.materials.append(mat)
+    obj = bpy.data.objects.new(name, me)
+    obj.location, obj.scale = location, scale
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def cube_data(size=1.0):
+    s = size / 2
+    verts = [(x, y, z) for x in (-s, s) for y in (-s, s) for z in (-s, s)]
+    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    return verts, faces
+
+
+def quad(name, size, location, rotation=(0, 0, 0), materials=()):
+    s = size / 2
+    obj = add_mesh(
+        name,
+        [(-s, -s, 0), (s, -s, 0), (s, s, 0), (-s, s, 0)],
+        [(0, 1, 2, 3)],
+        location,
+        materials=materials,
+    )
+    obj.rotation_euler = rotation
+    return obj
+
+
+def add_camera(location=(0, -6, 2), target=(0, 0, 1), name="Camera", **data):
+    cam = bpy.data.cameras.new(name)
+    for key, value in data.items():
+        setattr(cam, key, value)
+    obj = bpy.data.objects.new(name, cam)
+    obj.location = location
+    look = Vector(target) - Vector(location)
+    obj.rotation_euler = look.to_track_quat("-Z", "Y").to_euler()
+    bpy.context.scene.collection.objects.link(obj)
+    bpy.context.scene.camera = obj
+    return obj
+
+
+def add_light(kind, name=None, location=(0, 0, 4), rotation=(0, 0, 0), **data):
+    light = bpy.data.lights.new(name or kind.title(), kind)
+    for key, value in data.items():
+        setattr(light, key, value)
+    obj = bpy.data.objects.new(name or kind.title(), light)
+    obj.location, obj.rotation_euler = location, rotation
+    bpy.context.scene.collection.objects.link(obj)
+    return obj
+
+
+def principled(name, **inputs):
+    """A node material whose Principled BSDF gets ``inputs`` (by socket name; the first name of
+    a tuple key that exists is used, for the sockets renamed in Blender 4.0)."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    node = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    for names, value in inputs.items():
+        for sock_name in names.split("|"):
+            sock = node.inputs.get(sock_name)
+            if sock is not None:
+                sock.default_value = value
+                break
+        else:
+            raise KeyError(names)
+    return mat
+
+
+def room(resolution=(W, H)):
+    """Floor, back wall, a box, a mirror and a half-transparent sheet, a point and a spot."""
+    white = principled("white", **{"Base Color": (0.8, 0.8, 0.8, 1), "Roughness": 1.0})
+    red = principled("red", **{"Base Color": (0.8, 0.1, 0.1, 1), "Roughness": 0.4})
+    mirror = principled(
+        "mirror", **{"Base Color": (0.9, 0.9, 0.9, 1), "Metallic": 1.0, "Roughness": 0.0}
+    )
+    sheet = principled("sheet", **{"Base Color": (0.2, 0.4, 0.9, 1), "Alpha": 0.5})
+    quad("floor", 8, (0, 0, 0), materials=[white])
+    quad("back", 8, (0, 3, 2), rotation=(math.pi / 2, 0, 0), materials=[white])
+    quad("mirror", 2.5, (2.2, 1.5, 1.3), rotation=(math.pi / 2, 0, -0.6), materials=[mirror])
+    quad("sheet", 1.5, (-1.2, -0.5, 0.9), rotation=(math.pi / 2, 0, 0.3), materials=[sheet])
+    v, f = cube_data(1.0)
+    add_mesh("box", v, f, location=(0.3, 0.6, 0.5), materials=[red])
+    add_camera()
+    add_light("POINT", "Lamp", location=(1.5, -2.5, 4.0), energy=800.0)
+    add_light(
+        "SPOT",
+        "Spot",
+        location=(-1.0, -1.0, 4.0),
+        rotation=(0.2, -0.2, 0),
+        energy=600.0,
+        spot_size=math.radians(50),
+        spot_blend=0.2,
+    )
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = resolution
+    scene.render.resolution_percentage = 100
+    scene.raytree.max_depth = 2
+    scene.raytree.ambient = (0.1, 0.1, 0.1)
+    return scene
+
+
+def exported(warnings=None):
+    dg = bpy.context.evaluated_depsgraph_get()
+    return export.export_scene(dg, [] if warnings is None else warnings)
+
+
+def evaluated_face_count():
+    """Faces of the rendered geometry, counted from Blender's own evaluated data."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    total = 0
+    for inst in dg.object_instances:
+        if inst.object.type == "MESH" and not inst.object.hide_render and inst.show_self:
+            total += len(inst.object.data.polygons)
+    return total
+
+
+def core_supports(algorithm):
+    probe = {
+        "format": "raytree-scene",
+        "version": 1,
+        "camera": {
+            "eye": [0, -3, 0],
+            "look_at": [0, 0, 0],
+            "up": [0, 0, 1],
+            "fov_deg": 40,
+            "width": 4,
+            "height": 4,
+        },
+        "meshes": [
+            {"name": "q", "vertices": [[-1, 0, -1], [1, 0, -1], [1, 0, 1]], "faces": [[0, 1, 2]]}
+        ],
+    }
+    try:
+        core.render(core.load_scene(probe), algorithm, mesh=2)
+    except (ValueError, ImportError, ModuleNotFoundError):
+        return False
+    return True
+
+
+# ---------------------------------------------------------------- export
+
+
+def check_export_counts_and_modifiers():
+    sub_v, sub_f = cube_data(1.0)
+    sub = add_mesh("subsurf", sub_v, sub_f, location=(-3, 0, 0))
+    mod = sub.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels = mod.render_levels = 1
+    # A 7-gon stays one face of 7 vertices (no triangulation).
+    ngon = [(math.cos(2 * math.pi * k / 7), math.sin(2 * math.pi * k / 7), 0) for k in range(7)]
+    add_mesh("heptagon", ngon, [tuple(range(7))], location=(0, 0, 2))
+    arr = add_mesh("array", sub_v, sub_f, location=(0, 2, 0))
+    am = arr.modifiers.new("Array", "ARRAY")
+    am.count, am.use_relative_offset = 3, True
+    am.use_merge_vertices = False
+    twin = bpy.data.objects.new("twin", arr.data)  # a linked duplicate: same mesh, no modifier
+    twin.location = (0, -3, 0)
+    bpy.context.scene.collection.objects.link(twin)
+    hidden = add_mesh("hidden", sub_v, sub_f)
+    hidden.hide_render = True
+    add_camera()
+    data = exported()
+    by_name = {m["name"]: m for m in data["meshes"]}
+    assert set(by_name) == {"subsurf", "heptagon", "array", "twin"}, sorted(by_name)
+    assert len(by_name["subsurf"]["faces"]) == 24, "subdivision level 1 of a cube: 24 quads"
+    assert all(len(f) == 4 for f in by_name["subsurf"]["faces"])
+    assert len(by_name["heptagon"]["faces"]) == 1 and len(by_name["heptagon"]["faces"][0]) == 7
+    assert len(by_name["array"]["faces"]) == 18, "array of 3 cubes"
+    assert len(by_name["twin"]["faces"]) == 6
+    total = sum(len(m["faces"]) for m in data["meshes"])
+    assert total == evaluated_face_count() == 24 + 1 + 18 + 6, total
+    # World space: the twin's vertices are the mesh's moved by its location.
+    tv = np.array(by_name["twin"]["vertices"])
+    assert np.allclose(tv.mean(axis=0), (0, -3, 0), atol=1e-6)
+    av = np.array(by_name["array"]["vertices"])
+    assert np.isclose(av[:, 0].max() - av[:, 0].min(), 3.0, atol=1e-6), "array spans 3 cubes"
+    # The subdivided cube is smaller than the cube (Catmull-Clark shrinks it), centred at -3.
+    sv = np.array(by_name["subsurf"]["vertices"])
+    assert np.allclose(sv.mean(axis=0), (-3, 0, 0), atol=1e-6)
+    assert sv[:, 0].max() < -2.5
+    core.load_scene(data)  # the core accepts it
+
+
+def check_instances_and_collection_instance():
+    v, f = cube_data(0.5)
+    src = add_mesh("leaf", v, f)
+    coll = bpy.data.collections.new("Leaves")
+    coll.objects.link(src)
+    bpy.context.scene.collection.objects.unlink(src)
+    for k in range(3):
+        inst = bpy.data.objects.new(f"tree{k}", None)
+        inst.instance_type = "COLLECTION"
+        inst.instance_collection = coll
+        inst.location = (2 * k, 0, 0)
+        bpy.context.scene.collection.objects.link(inst)
+    add_camera()
+    data = exported()
+    names = sorted(m["name"] for m in data["meshes"])
+    assert names == ["tree0/leaf", "tree1/leaf", "tree2/leaf"], names
+    centres = sorted(np.array(m["vertices"]).mean(axis=0)[0] for m in data["meshes"])
+    assert np.allclose(centres, [0, 2, 4], atol=1e-6), centres
+
+
+def check_materials_per_face_and_mapping():
+    mirror = principled("mirror", **{"Base Color": (1, 1, 1, 1), "Metallic": 1.0, "Roughness": 0.0})
+    glass = principled(
+        "glass", **{"Transmission Weight|Transmission": 1.0, "Roughness": 0.0, "IOR": 1.5}
+    )
+    plain = bpy.data.materials.new("viewport only")
+    plain.diffuse_color = (0.2, 0.5, 0.7, 1.0)
+    if bpy.app.version < (5, 0, 0):
+        plain.use_nodes = False
+    else:
+        plain.node_tree.nodes.clear()  # no Principled BSDF: the viewport colour is used
+    over = principled("override")
+    s = over.raytree
+    s.use_override = True
+    s.ka, s.kd, s.ks, s.shininess, s.kt, s.ior = 0.3, 0.6, 0.25, 42.0, 0.1, 1.2
+    v, f = cube_data(1.0)
+    obj = add_mesh("cube", v, f, materials=[mirror, glass, plain, over])
+    obj.data.polygons.foreach_set("material_index", [0, 1, 2, 3, 0, 1])
+    add_mesh("bare", v, f, location=(3, 0, 0))  # no material: Blender's default surface
+    add_camera()
+    data = exported()
+    mats = {m["name"]: m for m in data["materials"]}
+    cube = next(m for m in data["meshes"] if m["name"] == "cube")
+    order = [data["materials"][i]["name"] for i in cube["material"]]
+    assert order == ["mirror", "glass", "viewport only", "override", "mirror", "glass"], order
+    m = mats["mirror"]
+    assert m["kd"] == 0 and m["kt"] == 0 and math.isclose(m["ks"], 1.0, rel_tol=1e-6)
+    assert m["shininess"] == export.SHININESS_RANGE[1]
+    g = mats["glass"]
+    assert math.isclose(g["kt"], 1.0) and g["kd"] == 0 and math.isclose(g["ior"], 1.5)
+    f0 = ((1.5 - 1) / (1.5 + 1)) ** 2
+    assert math.isclose(g["ks"], f0, rel_tol=1e-6) or math.isclose(g["ks"], 0.04, rel_tol=1e-6)
+    p = mats["viewport only"]
+    assert np.allclose(p["color"], (0.2, 0.5, 0.7), atol=1e-6) and p["kd"] == 1.0
+    o = mats["override"]
+    got = [o[k] for k in ("ka", "kd", "ks", "shininess", "kt", "ior")]
+    assert np.allclose(got, (0.3, 0.6, 0.25, 42.0, 0.1, 1.2), rtol=1e-6), got  # float32 props
+    bare = next(m for m in data["meshes"] if m["name"] == "bare")
+    assert data["materials"][bare["material"]]["name"] == export.DEFAULT_MATERIAL_NAME
+
+
+def check_lamp_mapping():
+    add_camera()
+    add_light("POINT", "P", location=(1, 2, 3), energy=500.0, color=(1.0, 0.5, 0.25))
+    add_light(
+        "SPOT",
+        "S",
+        location=(0, 0, 5),
+        rotation=(math.radians(30), 0, 0),
+        energy=2000.0,
+        spot_size=math.radians(60),
+        spot_blend=0.25,
+    )
+    add_light(
+        "AREA",
+        "A",
+        location=(0, 0, 4),
+        rotation=(0, 0, math.pi / 2),
+        energy=100.0,
+        shape="RECTANGLE",
+        size=2.0,
+        size_y=0.5,
+    )
+    disk = add_light("AREA", "D", location=(3, 0, 4), energy=50.0, shape="DISK", size=1.5)
+    disk.scale = (2.0, 1.0, 1.0)
+    add_light("SUN", "Sun", rotation=(math.radians(45), 0, 0), energy=3.0)
+    v, f = cube_data(2.0)
+    add_mesh("cube", v, f)
+    warnings = []
+    data = exported(warnings)
+    kinds = sorted(lt["type"] for lt in data["lights"])
+    assert kinds == ["flap", "flap", "point", "point", "spot"], kinds
+    pt = next(lt for lt in data["lights"] if lt["type"] == "point" and lt["position"][2] == 3)
+    assert np.allclose(pt["position"], (1, 2, 3)) and math.isclose(pt["intensity"], 0.5)
+    assert np.allclose(pt["color"], (1.0, 0.5, 0.25))
+    sp = next(lt for lt in data["lights"] if lt["type"] == "spot")
+    assert math.isclose(sp["angle_deg"], 60.0, rel_tol=1e-5) and math.isclose(sp["blend"], 0.25)
+    assert math.isclose(sp["intensity"], 2.0)
+    # Rotating -Z by +30 degrees about X tips it towards +Y.
+    expect = (0, math.sin(math.radians(30)), -math.cos(math.radians(30)))
+    assert np.allclose(sp["direction"], expect, atol=1e-6), sp["direction"]
+    flaps = sorted(
+        (lt for lt in data["lights"] if lt["type"] == "flap"), key=lambda lt: lt["position"][0]
+    )
+    a, d = flaps
+    assert np.allclose(a["size"], (2.0, 0.5)) and np.allclose(a["direction"], (0, 0, -1))
+    assert np.allclose(a["up"], (-1, 0, 0), atol=1e-6), a["up"]  # Y axis turned 90 deg about Z
+    ratio = 4.0 if bpy.app.version >= (4, 0, 0) else math.pi  # on-axis area/point, see docs
+    assert math.isclose(a["intensity"], ratio * 100.0 / 1000.0)
+    assert np.allclose(d["size"], (3.0, 1.5)), d["size"]  # disc: its bounding square, scaled
+    sun = next(lt for lt in data["lights"] if lt["type"] == "point" and lt is not pt)
+    assert math.isclose(sun["intensity"], 3.0)
+    far = np.array(sun["position"])
+    assert np.linalg.norm(far) > 500, "a sun is a far point lamp"
+    to_sun = far / np.linalg.norm(far)
+    assert np.allclose(
+        to_sun, (0, -math.sin(math.radians(45)), math.cos(math.radians(45))), atol=1e-3
+    ), to_sun
+    assert any("sun" in w for w in warnings), warnings
+
+
+def _project(cam, point):
+    """The contract's camera model, inverted: (column, row) in pixels of a world point."""
+    eye, look, up = (np.array(cam[k], dtype=float) for k in ("eye", "look_at", "up"))
+    fwd = (look - eye) / np.linalg.norm(look - eye)
+    right = np.cross(fwd, up)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(right, fwd)
+    rel = np.asarray(point, dtype=float) - eye
+    x, y = rel @ right / (rel @ fwd), rel @ true_up / (rel @ fwd)
+    t = math.tan(math.radians(cam["fov_deg"]) / 2)
+    w, h = cam["width"], cam["height"]
+    sx, sy = cam.get("shift", [0, 0])
+    col = ((x - 2 * sx * t) / t + 1) / 2 * w
+    row = (1 - (y - 2 * sy * t) / (t * h / w)) / 2 * h
+    return col, row
+
+
+def check_camera_lens_sensor_fit_and_shift():
+    from bpy_extras.object_utils import world_to_camera_view
+
+    scene = bpy.context.scene
+    points = [(0.3, 0.5, 1.2), (-1.0, 1.0, 0.2), (1.4, -0.5, 2.0)]
+    cases = [
+        ("AUTO", 64, 36, 35.0, 0.0, 0.0),
+        ("AUTO", 36, 64, 35.0, 0.1, -0.05),  # taller than wide: fits the height
+        ("HORIZONTAL", 36, 64, 50.0, 0.2, 0.1),
+        ("VERTICAL", 64, 36, 28.0, -0.15, 0.2),
+        ("VERTICAL", 36, 64, 60.0, 0.05, 0.3),
+    ]
+    for fit, w, h, lens, shx, shy in cases:
+        for obj in list(bpy.data.objects):
+            bpy.data.objects.remove(obj)
+        cam = add_camera(
+            location=(0.5, -6, 2.5),
+            target=(0, 0, 1),
+            lens=lens,
+            sensor_fit=fit,
+            sensor_width=36.0,
+            sensor_height=20.0,
+            shift_x=shx,
+            shift_y=shy,
+        )
+        scene.render.resolution_x, scene.render.resolution_y = w * 2, h * 2
+        scene.render.resolution_percentage = 50  # applied: the exported size is w x h
+        bpy.context.view_layer.update()
+        data = exported()
+        c = data["camera"]
+        assert (c["width"], c["height"]) == (w, h), (c["width"], c["height"])
+        for p in points:
+            ndc = world_to_camera_view(scene, cam, Vector(p))
+            col, row = _project(c, p)
+            assert math.isclose(col, ndc.x * w, abs_tol=1e-3), (fit, w, h, p, col, ndc.x * w)
+            assert math.isclose(row, (1 - ndc.y) * h, abs_tol=1e-3), (fit, p, row, ndc.y)
+
+
+def check_bad_cameras_give_one_clear_line(tmp):
+    v, f = cube_data(1.0)
+    add_mesh("cube", v, f)
+    out = os.path.join(tmp, "scene.json")
+    try:
+        exported()
+    except export.ExportError as exc:
+        assert "no active camera" in str(exc), str(exc)
+    else:
+        raise AssertionError("a scene without a camera must not export")
+    cam = add_camera()
+    for kind, word in (("ORTHO", "orthographic"), ("PANO", "panoramic")):
+        cam.data.type = kind
+        try:
+            bpy.ops.raytree.export_scene(filepath=out)
+        except RuntimeError as exc:
+            text = str(exc)
+            assert word in text and "Camera" in text and "\n" not in text.strip(), text
+        else:
+            raise AssertionError(f"{kind} camera must not export")
+        assert not os.path.exists(out), "no file after a failed export"
+    cam.data.type = "PERSP"
+    bpy.ops.raytree.export_scene(filepath=out)
+    assert core.load_scene(out).camera.width == bpy.context.scene.render.resolution_x
+    try:
+        bpy.ops.raytree.export_scene(filepath=os.path.join(tmp, "no", "such", "dir", "s.json"))
+    except RuntimeError as exc:
+        assert "cannot write" in str(exc), str(exc)
+    else:
+        raise AssertionError("an unwritable path must fail")
+    assert not [n for n in os.listdir(tmp) if n.startswith(".raytree-")], "no temporary left"
+
+
+# ---------------------------------------------------------------- rendering
+
+
+def _read_f12_pixels(tmp, name="f12.exr"):
+    """F12 through Blender's render pipeline, the Combined pass saved as 32-bit linear EXR and
+    read back (Render Result has no readable pixels): (H, W, 4) rows bottom-up."""
+    scene = bpy.context.scene
+    scene.render.engine = "RAYTREE"
+    scene.view_settings.view_transform = "Standard"
+    scene.view_settings.look = "None"
+    scene.view_settings.exposure = 0.0
+    scene.view_settings.gamma = 1.0
+    settings = scene.render.image_settings
+    settings.file_format = "OPEN_EXR"
+    settings.color_depth = "32"
+    settings.exr_codec = "ZIP"
+    path = os.path.join(tmp, name)
+    scene.render.filepath = path
+    bpy.ops.render.render(write_still=True)
+    assert engine.LAST.get("status") == "ok", engine.LAST
+    img = bpy.data.images.load(path)
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)
+    finally:
+        bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)
+
+
+def check_f12_equals_core_render_of_exported_json(tmp):
+    room()
+    path = os.path.join(tmp, "room.json")
+    bpy.ops.raytree.export_scene(filepath=path)
+    pixels = _read_f12_pixels(tmp)
+    expected = core.render(core.load_scene(path), "A").image  # a fresh render from the file
+    assert pixels.shape == (H, W, 4), pixels.shape
+    got = pixels[::-1, :, :3]  # Blender's rows run bottom-up
+    assert np.allclose(pixels[..., 3], 1.0)
+    # Float32 rounding only (the EXR stores float32 as it was written).
+    assert np.allclose(got, expected, rtol=1e-6, atol=1e-7), float(np.abs(got - expected).max())
+    assert expected.max() > 0.2 and (expected[..., 0] > expected[..., 2] + 0.1).any(), (
+        "a real picture: bright, with the red box"
+    )
+    # The top and bottom halves differ (floor below, wall above): a flip would be caught.
+    assert not np.allclose(got, got[::-1], atol=1e-3)
+    with open(path, encoding="utf-8") as fh:
+        assert json.load(fh) == engine.LAST["scene"], "F12 rendered the scene that was exported"
+
+
+def check_render_operators_create_named_images():
+    room()
+    scene = bpy.context.scene
+    user = bpy.data.images.new("RayTree A", 4, 4)  # the user's own image with our name
+    user.pixels.foreach_set(np.full(64, 0.25, dtype=np.float32))
+    user_before = np.empty(64, dtype=np.float32)
+    user.pixels.foreach_get(user_before)
+    assert bpy.ops.raytree.render(algorithm="A") == {"FINISHED"}
+    ours = rendering.find_own_image("RayTree A")
+    assert ours is not None and ours.name != "RayTree A", [i.name for i in bpy.data.images]
+    assert tuple(user.size) == (4, 4)
+    upx = np.empty(64, dtype=np.float32)
+    user.pixels.foreach_get(upx)
+    assert np.array_equal(upx, user_before), "the user's image is untouched"
+    assert tuple(ours.size) == (W, H) and ours.is_float
+    px = np.empty(W * H * 4, dtype=np.float32)
+    ours.pixels.foreach_get(px)
+    expected = core.render(core.load_scene(exported()), "A").image
+    assert np.allclose(px.reshape(H, W, 4)[::-1, :, :3], expected, rtol=1e-6, atol=1e-7)
+    assert scene.raytree.last_image == ours.name and scene.raytree.last_rays > 0
+    assert "rays" in scene.raytree.last_summary
+    count = len(bpy.data.images)
+    bpy.ops.raytree.render(algorithm="A")
+    assert len(bpy.data.images) == count, "a second render reuses RayTree's image"
+    if not core_supports("B"):
+        raise Skip("this core has no Algorithm B yet (issue 3): B images not checked")
+    assert bpy.ops.raytree.render(algorithm="B", mesh=4) == {"FINISHED"}
+    b4 = rendering.find_own_image("RayTree B n=4")
+    assert b4 is not None and b4.name == "RayTree B n=4" and tuple(b4.size) == (W, H)
+    if core_supports("B-adaptive"):
+        bpy.ops.raytree.render(algorithm="B_ADAPTIVE", mesh=3)
+        assert rendering.find_own_image("RayTree B-adaptive n=3") is not None
+    # Every further algorithm the core lists (issue 8's C and D) is in the enum and renders into
+    # its image: C (A with an octree) per pixel, "RayTree C"; others with n, "RayTree D n=3".
+    core_scene = core.load_scene(exported())
+    for name in core.ALGORITHMS:
+        if name in ("A", "B", "B-adaptive"):
+            continue
+        enum = name.replace("-", "_").upper()
+        assert bpy.ops.raytree.render(algorithm=enum, mesh=3) == {"FINISHED"}, name
+        label = f"RayTree {name}" if name == "C" else f"RayTree {name} n=3"
+        img = rendering.find_own_image(label)
+        assert img is not None, (label, [i.name for i in bpy.data.images])
+        px = np.empty(W * H * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)
+        want = core.render(core_scene, name, mesh=3).image
+        assert np.allclose(px.reshape(H, W, 4)[::-1, :, :3], want, rtol=1e-6, atol=1e-7), name
+
+
+def check_cancel_stops_a_render():
+    # Big enough for many chunks of work: an uncancelled render reports progress many times.
+    room(resolution=(160, 120))
+    scene = bpy.context.scene
+    scene.render.engine = "RAYTREE"
+    calls = []
+
+    def count(fraction, phase):
+        calls.append((fraction, phase))
+
+    def cancel_at_first_progress(fraction, phase):
+        calls.append((fraction, phase))
+        rendering.CANCEL.set()  # as Esc would, at the first report of progress
+
+    rendering.PROGRESS_HOOKS.append(count)
+    try:
+        bpy.ops.render.render()
+    finally:
+        rendering.PROGRESS_HOOKS.remove(count)
+    assert engine.LAST.get("status") == "ok"
+    working = [c for c in calls if c[1] != "done"]
+    assert len(working) >= 2, calls  # uncancelled, the render reports several chunks of work
+    calls.clear()
+    rendering.PROGRESS_HOOKS.append(cancel_at_first_progress)
+    try:
+        bpy.ops.render.render()
+        assert engine.LAST.get("status") == "cancelled", engine.LAST
+        # The next check between chunks stopped it: no further progress, never "done".
+        assert len(calls) == 1 and calls[0][1] != "done", calls
+        calls.clear()
+        result = bpy.ops.raytree.render(algorithm="A")
+        assert result == {"CANCELLED"}, result
+        assert len(calls) == 1, calls
+        assert rendering.find_own_image("RayTree A") is None, "a cancelled render writes no image"
+    finally:
+        rendering.PROGRESS_HOOKS.remove(cancel_at_first_progress)
+    assert not rendering.CANCEL.is_set(), "a cancel does not leak into the next render"
+    scene.render.resolution_x, scene.render.resolution_y = W, H
+    bpy.ops.render.render()
+    assert engine.LAST.get("status") == "ok", "the next render runs"
+
+
+def check_compare_mesh_sizes(tmp):
+    room()
+    scene = bpy.context.scene
+    folder = os.path.join(tmp, "report")
+    scene.raytree.compare_dir = folder
+    assert bpy.ops.raytree.compare_mesh_sizes(sizes="2,4") == {"FINISHED"}
+    with open(os.path.join(folder, "results.json"), encoding="utf-8") as fh:
+        results = json.load(fh)
+    got = [(r["algorithm"], r["mesh"]) for r in results["records"]]
+    assert got == [("A", 1), ("B", 2), ("B", 4), ("B-adaptive", 2), ("B-adaptive", 4)], got
+    assert os.path.exists(os.path.join(folder, "report.md"))
+    assert os.path.exists(os.path.join(folder, "diff_B_n4.png"))
+    data = exported()
+    core_scene = core.load_scene(data)
+    ref = core.render(core_scene, "A").image
+    for algorithm, n in (("A", 1), ("B", 4), ("B-adaptive", 2)):
+        name = "RayTree A" if n == 1 else f"RayTree {algorithm} n={n}"
+        img = rendering.find_own_image(name)
+        assert img is not None and img.name == name, [i.name for i in bpy.data.images]
+        px = np.empty(W * H * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)
+        px = px.reshape(H, W, 4)[::-1, :, :3].astype(np.float64)
+        expected = core.render(core_scene, algorithm, mesh=max(n, 2)).image
+        assert np.allclose(px, expected, rtol=1e-6, atol=1e-7), name
+        # The error in the report is the RMSE of this image against A's, computed here anew.
+        rec = next(r for r in results["records"] if (r["algorithm"], r["mesh"]) == (algorithm, n))
+        rmse = float(np.sqrt(np.mean((expected - ref) ** 2)))
+        assert math.isclose(rec["errors"]["rmse"], rmse, rel_tol=1e-5, abs_tol=1e-7), (name, rmse)
+    last = json.loads(scene.raytree.last_compare)
+    assert len(last["lines"]) == 5 and last["lines"][2].startswith("B n=4")
+    assert "RMSE" in last["lines"][2] and last["folder"] == os.path.abspath(folder)
+    # Relative to an unsaved .blend, the folder means nothing: a clear error, nothing written.
+    scene.raytree.compare_dir = "//raytree_compare/"
+    try:
+        bpy.ops.raytree.compare_mesh_sizes(sizes="2")
+    except RuntimeError as exc:
+        assert "not saved" in str(exc), str(exc)
+    else:
+        raise AssertionError("a '//' folder of an unsaved .blend must be refused")
+    try:
+        bpy.ops.raytree.compare_mesh_sizes(sizes="2,x")
+    except RuntimeError as exc:
+        assert "sizes" in str(exc), str(exc)
+    else:
+        raise AssertionError("bad sizes must be refused")
+
+
+def check_compare_cycles_button():
+    import importlib.util
+
+    import addon
+
+    props = bpy.ops.raytree.compare_cycles.get_rna_type()
+    assert props is not None, "the panel's Compare with Cycles button has an operator"
+    if importlib.util.find_spec("addon.cycles_compare") is not None:
+        # Wired: the module's own operator is the one registered, not the stand-in (what it
+        # does is tested with it, tests/cycles).
+        from addon import cycles_compare
+
+        assert not addon._stand_in, "cycles_compare.py is present but the stand-in is registered"
+        assert bpy.types.RAYTREE_OT_compare_cycles.__module__ == cycles_compare.__name__
+        return
+    room()
+    try:
+        bpy.ops.raytree.compare_cycles()
+    except RuntimeError as exc:
+        assert "not available" in str(exc), str(exc)
+    else:
+        raise AssertionError("without cycles_compare.py the button must report it is missing")
+
+
+# ---------------------------------------------------------------- the user's data
+
+
+SKIP_PROPS = {
+    "use_nodes",
+    "rna_type",
+    "users",
+    "tag",
+    "is_evaluated",
+    "original",
+    "session_uid",
+    "is_runtime_data",
+    "preview",
+    "id_data",
+    "raytree",
+    "is_dirty",
+    "bl_rna",
+}
+
+
+def rna_dump(value, depth=0, limit=3):
+    """A comparable dump of an RNA struct's properties (IDs referenced by name)."""
+    if depth > limit or value is None:
+        return None
+    out = {}
+    for prop in value.bl_rna.properties:
+        key = prop.identifier
+        if key in SKIP_PROPS:
+            continue
+        try:
+            v = getattr(value, key)
+        except (AttributeError, RuntimeError):
+            continue
+        if prop.type == "POINTER":
+            if isinstance(v, bpy.types.ID):
+                out[key] = v.name_full
+            elif v is not None:
+                out[key] = rna_dump(v, depth + 1, limit)
+        elif prop.type == "COLLECTION":
+            items = list(v)[:64]
+            out[key] = [
+                it.name_full if isinstance(it, bpy.types.ID) else rna_dump(it, depth + 1, limit)
+                for it in items
+            ]
+        else:
+            if hasattr(v, "__len__") and not isinstance(v, str):
+                v = [x if not hasattr(x, "__len__") else list(x) for x in v]
+            out[key] = v
+    return out
+
+
+def snapshot():
+    bpy.context.view_layer.update()  # derived data (matrix_world) up to date before comparing
+    snap = {}
+    for coll in (
+        "objects",
+        "meshes",
+        "materials",
+        "lights",
+        "cameras",
+        "worlds",
+        "collections",
+        "node_groups",
+    ):
+        for idb in getattr(bpy.data, coll):
+            snap[f"{coll}/{idb.name_full}"] = rna_dump(idb)
+    for mat in bpy.data.materials:
+        if mat.node_tree is not None:
+            for node in mat.node_tree.nodes:
+                snap[f"nodes/{mat.name}/{node.name}"] = [
+                    (
+                        s.identifier,
+                        tuple(s.default_value)
+                        if hasattr(s.default_value, "__len__")
+                        else s.default_value,
+                    )
+                    for s in node.inputs
+                    if hasattr(s, "default_value")
+                ]
+    for me in bpy.data.meshes:
+        co = np.empty(len(me.vertices) * 3, dtype=np.float32)
+        me.vertices.foreach_get("co", co)
+        snap[f"co/{me.name}"] = co.tobytes()
+    for sc in bpy.data.scenes:
+        snap[f"scene/{sc.name}"] = (
+            rna_dump(sc, limit=1),
+            rna_dump(sc.render, limit=1),
+            rna_dump(sc.view_settings, limit=1),
+            sc.frame_current,
+        )
+    snap["images"] = sorted(
+        i.name
+        for i in bpy.data.images
+        if rendering.IMAGE_MARKER not in i and i.name != "Render Result"
+    )
+    return snap
+
+
+def check_blend_unchanged_by_export_and_render(tmp):
+    room()
+    v, f = cube_data(1.0)
+    sub = add_mesh("smooth", v, f, location=(-2, 1, 0.5))
+    sub.modifiers.new("Subdivision", "SUBSURF").levels = 1
+    add_light("SUN", "Sun", rotation=(0.5, 0.2, 0), energy=2.0)
+    scene = bpy.context.scene
+    scene.render.engine = "RAYTREE"
+    before = snapshot()
+    bpy.ops.raytree.export_scene(filepath=os.path.join(tmp, "x.json"))
+    bpy.ops.render.render()
+    bpy.ops.raytree.render(algorithm="A")
+    after = snapshot()
+    changed = sorted(k for k in set(before) | set(after) if before.get(k) != after.get(k))
+    assert not changed, f"changed by RayTree: {changed[:5]}"
+
+
+def check_register_unregister_register():
+    import addon
+
+    addon.unregister()
+    try:
+        assert not hasattr(bpy.types.Scene, "raytree")
+        assert not hasattr(bpy.types.Material, "raytree")
+        assert not hasattr(bpy.types, "RAYTREE_OT_render")
+        assert not hasattr(bpy.types, "RAYTREE_PT_render")
+        assert not hasattr(bpy.types, "RAYTREE_OT_compare_mesh_sizes")
+        assert not hasattr(bpy.types, "RAYTREE_OT_compare_cycles")
+        engines = {
+            getattr(cls, "bl_idname", None)
+            for cls in bpy.types.RenderEngine.__subclasses__()
+            if getattr(cls, "is_registered", False)
+        }
+        assert "RAYTREE" not in engines, engines
+        for name in engine.COMPAT_PANELS:
+            panel = getattr(bpy.types, name, None)
+            assert "RAYTREE" not in getattr(panel, "COMPAT_ENGINES", set()), name
+    finally:
+        addon.register()
+    assert hasattr(bpy.types.Scene, "raytree") and hasattr(bpy.types, "RAYTREE_OT_render")
+    assert "RAYTREE" in bpy.types.RENDER_PT_format.COMPAT_ENGINES
+    room()
+    bpy.context.scene.render.engine = "RAYTREE"
+    bpy.ops.render.render()
+    assert engine.LAST.get("status") == "ok"
+
+
+BLEND_SAMPLES = ("room_mirror", "area_lamp", "ngons_subsurf", "instances")
+
+
+def check_blend_samples_open_and_match_their_json():
+    folder = os.path.join(REPO, "blend_samples")
+    # The add-on's own samples (scripts/make_blend_samples.py); the paper's scenes are another's.
+    names = [n for n in BLEND_SAMPLES if os.path.exists(os.path.join(folder, n + ".blend"))]
+    if not names:
+        raise Skip("no blend_samples yet (scripts/make_blend_samples.py)")
+    for name in names:
+        bpy.ops.wm.open_mainfile(filepath=os.path.join(folder, name + ".blend"))
+        data = exported()
+        with open(os.path.join(folder, name + ".json"), encoding="utf-8") as fh:
+            saved = json.load(fh)
+        assert _close(data, saved), f"{name}: this Blender exports differently from the JSON"
+        core.load_scene(saved)
+
+
+def _close(a, b, tol=1e-5):
+    if isinstance(a, dict):
+        return (
+            isinstance(b, dict) and a.keys() == b.keys() and all(_close(a[k], b[k], tol) for k in a)
+        )
+    if isinstance(a, list):
+        return (
+            isinstance(b, list)
+            and len(a) == len(b)
+            and all(_close(x, y, tol) for x, y in zip(a, b, strict=True))
+        )
+    if isinstance(a, float) or isinstance(b, float):
+        return math.isclose(a, b, rel_tol=tol, abs_tol=tol)
+    return a == b
+
+
+CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}
+
+
+def needs_tmp(fn):
+    import inspect
+
+    return "tmp" in inspect.signature(fn).parameters
+
+
+def reset():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    rendering.CANCEL.clear()
+    engine.LAST.clear()
