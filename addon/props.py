@@ -94,6 +94,24 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         ],
         default="NEAREST",
     )
+    shading: EnumProperty(
+        name="Shading",
+        items=[
+            (
+                "PAPER",
+                "Paper",
+                "The paper's Phong model: light without fall-off, reflected and transmitted "
+                "colour divided by distance",
+            ),
+            (
+                "CALIBRATED",
+                "Calibrated",
+                "Blender's light units with inverse-square fall-off and physically based "
+                "terms, for comparison with Cycles (docs/cycles.md)",
+            ),
+        ],
+        default="PAPER",
+    )
     ambient: FloatVectorProperty(
         name="Ambient",
         subtype="COLOR",

@@ -37,6 +37,7 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         sub.prop(s, "mesh")
         col.prop(s, "max_depth")
         col.prop(s, "visibility")
+        col.prop(s, "shading")
         col.prop(s, "ambient")
         col.prop(s, "background")
         r = context.scene.render

@@ -19,10 +19,16 @@ def roots_per_chunk(scene) -> int:
     return max(256, ROOTS_PER_CHUNK // min(growth, 1 << 7))
 
 
-def trace_pixels(scene, ids, depth, pix, stats, monitor, search, fraction=(0.0, 1.0)):
-    """Colours of the pixels ``pix`` (flat indices) from their primary hits, chunk by chunk."""
+def trace_pixels(scene, ids, depth, pix, stats, monitor, search, fraction=(0.0, 1.0), pool=None):
+    """Colours of the pixels ``pix`` (flat indices) from their primary hits, chunk by chunk
+    (or tile by tile on the worker processes of ``pool``, parallel.py)."""
     cam = scene.camera
     W = cam.width
+    if pool is not None:
+        rows, cols = np.divmod(pix, W)
+        d = cam.directions(rows, cols)
+        flat_ids, flat_depth = ids.ravel()[pix], depth.ravel()[pix]
+        return pool.trace(cam.eye, d, flat_ids, flat_depth, stats, monitor, fraction)
     colour = np.zeros((len(pix), 3))
     signature = np.zeros(len(pix), dtype=np.uint64)
     step = roots_per_chunk(scene)
@@ -39,7 +45,7 @@ def trace_pixels(scene, ids, depth, pix, stats, monitor, search, fraction=(0.0, 
     return colour, signature
 
 
-def render_a(scene, stats, monitor, search):
+def render_a(scene, stats, monitor, search, pool=None):
     cam = scene.camera
     H, W = cam.height, cam.width
     with stats.phase("shooting_rays"):
@@ -48,5 +54,7 @@ def render_a(scene, stats, monitor, search):
     stats.rays["primary"] += len(pix)
     image = np.empty((H * W, 3))
     image[:] = scene.background
-    image[pix], _ = trace_pixels(scene, ids, depth, pix, stats, monitor, search, (0.05, 1.0))
+    image[pix], _ = trace_pixels(
+        scene, ids, depth, pix, stats, monitor, search, (0.05, 1.0), pool=pool
+    )
     return image.reshape(H, W, 3), ids

@@ -50,9 +50,10 @@ class _Corners:
     """Colours of the corner rays traced so far, keyed by (polygon, pixel): a corner shared by
     two cells of the same polygon, or needed again after a split, is traced once."""
 
-    def __init__(self, scene, ids, depth, stats, monitor, search):
+    def __init__(self, scene, ids, depth, stats, monitor, search, pool=None):
         self.scene, self.ids, self.depth = scene, ids.ravel(), depth.ravel()
         self.stats, self.monitor, self.search = stats, monitor, search
+        self.pool = pool  # worker processes (parallel.py), or None: this process
         cam = scene.camera
         self.npix = cam.width * cam.height
         self.keys = np.zeros(0, dtype=np.int64)
@@ -86,13 +87,18 @@ class _Corners:
         signature = np.zeros(len(keys), dtype=np.uint64)
         idx = np.nonzero(valid)[0]
         step = 1 << 14
-        for s in range(0, len(idx), step):
-            self.monitor.check()
-            sel = idx[s : s + step]
-            rays = Rays.make(cam.eye, d[sel])
-            colour[sel], signature[sel] = trace(
-                scene, rays, poly[sel], t[sel], self.stats, self.monitor, self.search
+        if self.pool is not None:  # tile by tile on the worker processes
+            colour[idx], signature[idx] = self.pool.trace(
+                cam.eye, d[idx], poly[idx], t[idx], self.stats, self.monitor
             )
+        else:
+            for s in range(0, len(idx), step):
+                self.monitor.check()
+                sel = idx[s : s + step]
+                rays = Rays.make(cam.eye, d[sel])
+                colour[sel], signature[sel] = trace(
+                    scene, rays, poly[sel], t[sel], self.stats, self.monitor, self.search
+                )
         self.stats.rays["primary"] += len(idx)
         self.stats.count("corner_rays_off_polygon", int(np.count_nonzero(valid & ~seen)))
         merged = np.concatenate([self.keys, keys])
@@ -118,7 +124,14 @@ def _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n, W, H):
 
 
 def render_b(
-    scene, stats, monitor, search, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE
+    scene,
+    stats,
+    monitor,
+    search,
+    n: int,
+    adaptive: bool = False,
+    tolerance=DEFAULT_TOLERANCE,
+    pool=None,
 ):
     cam = scene.camera
     H, W = cam.height, cam.width
@@ -133,7 +146,7 @@ def render_b(
     rows, cols = np.divmod(pix, W)
     r0, r1, c0, c1 = cam.envelopes(scene.polygons)
     cells, pix_cell = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n, W, H)
-    corners = _Corners(scene, ids, depth, stats, monitor, search)
+    corners = _Corners(scene, ids, depth, stats, monitor, search, pool)
     exact = np.zeros(len(pix), dtype=bool)  # pixels traced one by one
     level = 0
     while True:
@@ -168,7 +181,7 @@ def render_b(
     image[pix] = blend(c[0], c[1], c[2], c[3], u, w)
     if exact.any():
         ex = pix[exact]
-        image[ex], _ = trace_pixels(scene, ids, depth, ex, stats, monitor, search)
+        image[ex], _ = trace_pixels(scene, ids, depth, ex, stats, monitor, search, pool=pool)
         stats.rays["primary"] += len(ex)
     stats.count("pixels_traced_exactly", int(exact.sum()))
     stats.count("primary_rays_saved", len(pix) - stats.rays["primary"])

@@ -123,6 +123,20 @@ class Camera:
         visible = front.copy()
         visible[crossing] = True
         H, W = self.height, self.width
+        # The clip leaves out a polygon's points closer to the eye than z_near (1e-9 of the
+        # scene's size); within the view they lie within a few z_near of the eye, so only a
+        # polygon whose plane passes that close to the eye can show them (an eye 1e-6 from a
+        # surface of a 1e3 scene: docs/stability.md). Its envelope is the whole image; the
+        # exact test d, in ray space, decides each pixel.
+        near = np.nonzero(~front & (zmax > 0))[0]
+        if len(near):
+            reach = 4 * z_near * (1 + self.tan_half * (1 + H / W + 2 * np.abs(self.shift).sum()))
+            gap = np.abs(
+                np.einsum("ij,ij->i", polygons.normal[near], polygons.centroid[near] - self.eye)
+            )
+            close = near[gap <= reach + 64 * np.finfo(np.float64).eps * polygons.magnitude[near]]
+            rmin[close], rmax[close], cmin[close], cmax[close] = -1, H, -1, W
+            visible[close] = True
         with np.errstate(invalid="ignore"):
             lo_r = np.clip(np.floor(rmin) - 1, 0, H - 1)
             hi_r = np.clip(np.ceil(rmax) + 1, 0, H - 1)

@@ -14,6 +14,7 @@ import time
 
 from .errors import RenderCancelled, SceneError
 from .imageio import FORMATS, write_array, write_bytes, write_image
+from .parallel import WorkerError
 from .render import ALGORITHMS, render
 from .scene import load_scene
 
@@ -57,6 +58,9 @@ def main(argv=None) -> int:
     r.add_argument("scene", help="scene file (raytree-scene JSON)")
     r.add_argument("--algorithm", "-a", default="A", choices=ALGORITHMS)
     r.add_argument("--mesh", "-n", type=int, default=4, help="mesh size n of Algorithm B")
+    r.add_argument(
+        "--workers", "-j", type=int, default=1, help="worker processes for the ray trees"
+    )
     r.add_argument("--out", "-o", required=True, help="image: .png (8-bit sRGB) or .npy (float32)")
     r.add_argument("--stats", help="write the render's statistics as JSON")
     r.add_argument("--aov-polygon", help="write the int32 face index seen at each pixel (.npy)")
@@ -64,8 +68,11 @@ def main(argv=None) -> int:
     r.error = parser.error
     args = parser.parse_args(argv)
 
-    if args.algorithm != "A" and args.mesh < 1:
+    if args.algorithm not in ("A", "C") and args.mesh < 1:
         print(f"raytree: error: --mesh must be at least 1, got {args.mesh}", file=sys.stderr)
+        return 2
+    if args.workers < 1:
+        print(f"raytree: error: --workers must be at least 1, got {args.workers}", file=sys.stderr)
         return 2
     problems = [_check_writable(args.out, "--out", FORMATS)]
     if args.stats:
@@ -90,10 +97,14 @@ def main(argv=None) -> int:
             algorithm=args.algorithm,
             mesh=args.mesh,
             progress=None if args.quiet else _progress_printer(sys.stderr),
+            workers=args.workers,
         )
     except (KeyboardInterrupt, RenderCancelled):
         print("raytree: interrupted", file=sys.stderr)
         return 130
+    except WorkerError as exc:
+        print(f"raytree: error: {exc}", file=sys.stderr)
+        return 1
     write_image(args.out, result.image)
     if args.stats:
         write_bytes(args.stats, (json.dumps(result.stats, indent=2) + "\n").encode())

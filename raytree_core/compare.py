@@ -68,8 +68,12 @@ def compare_mesh_sizes(
     plot=None,
     progress=None,
     table1_mesh=4,
+    on_result=None,
 ) -> dict:
-    """Renders A, then B (and B-adaptive) for each n in ``sizes``; returns the results dict."""
+    """Renders A, then B (and B-adaptive) for each n in ``sizes``; returns the results dict.
+
+    ``on_result(algorithm, n, result)``, when given, receives each render (the Blender add-on
+    keeps its image)."""
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     sizes = [int(n) for n in sizes]
@@ -87,12 +91,16 @@ def compare_mesh_sizes(
     ref, t_ref = _timed(scene, "A", 1, repeats)
     band = silhouette_band(ref.polygon_ids)
     records = [_record("A", 1, ref, t_ref, ref, t_ref, band)]
+    if on_result is not None:
+        on_result("A", 1, ref)
     images = {}
     for k, (alg, n) in enumerate(runs, start=1):
         step(k, f"{alg} n={n}")
         res, t = _timed(scene, alg, n, repeats)
         records.append(_record(alg, n, res, t, ref, t_ref, band))
         images[(alg, n)] = res.image
+        if on_result is not None:
+            on_result(alg, n, res)
     t1_mesh = table1_mesh if ("B", table1_mesh) in images else (sizes[0] if sizes else None)
     table1 = []
     if t1_mesh is not None:

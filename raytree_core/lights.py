@@ -24,6 +24,11 @@ class Light:
     up: np.ndarray | None = None
     right: np.ndarray | None = None
     size: np.ndarray | None = None
+    # For the calibrated shading (calibrated.py) only: the lamp's power as RGB watts (colour
+    # times Blender's Power) and whether the spot's edge is also multiplied by the cosine of the
+    # angle from its axis (Cycles before 4.0). The paper's model ignores both.
+    power: np.ndarray | None = None
+    axis_cosine: bool = False
 
     @classmethod
     def point(cls, position, radiance):

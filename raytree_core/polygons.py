@@ -133,6 +133,11 @@ def _planes(verts: np.ndarray, count: np.ndarray):
     owner = np.repeat(np.arange(P), count)
     centroid = np.add.reduceat(verts, starts, axis=0) / count[:, None]
     rel = verts - centroid[owner]
+    # In units of each polygon's own size, a power of two (so exactly): the squares below of
+    # a polygon 1e-100 across underflow to 0 and would call it degenerate (docs/stability.md).
+    size = np.maximum.reduceat(np.abs(rel).max(axis=1), starts)
+    _, size_exp = np.frexp(np.where(size > 0, size, 1.0))
+    rel = np.ldexp(rel, -size_exp[owner][:, None])
     nxt = np.arange(len(verts)) + 1
     ends = offsets[1:] - 1
     nxt[ends] = starts  # the edge from the last vertex closes the polygon

@@ -77,9 +77,12 @@ def refract(d: np.ndarray, n: np.ndarray, eta: np.ndarray):
     is taken, so no NaN appears.
     """
     cos_i = np.clip(-np.einsum("ij,ij->i", d, n), 0.0, 1.0)
-    sin2_t = eta * eta * np.maximum(0.0, 1.0 - cos_i * cos_i)
-    tir = sin2_t >= 1.0
-    cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin2_t))
+    # cos^2(theta_t) = 1 - eta^2 (1 - cos_i^2), written as (1 - eta^2) + eta^2 cos_i^2: the
+    # plain form rounds 1 - cos_i^2 to 1 at grazing incidence (cos_i < 1e-8) and so flagged
+    # total internal reflection for eta = 1 (docs/stability.md); this one gives cos_t = cos_i.
+    cos2_t = (1.0 - eta * eta) + eta * eta * (cos_i * cos_i)
+    tir = cos2_t <= 0.0
+    cos_t = np.sqrt(np.maximum(0.0, cos2_t))
     t = eta[:, None] * d + (eta * cos_i - cos_t)[:, None] * n
     t[tir] = 0.0
     norm = np.linalg.norm(t, axis=1, keepdims=True)

@@ -93,6 +93,10 @@ def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=Non
     (the polygons hit by its descendants and which lights reached each hit); two roots with
     the same signature had trees of the same shape (adaptive B uses it).
     """
+    if scene.shading == "calibrated":  # Cycles' units, no 1/D (calibrated.py, docs/cycles.md)
+        from .calibrated import trace_calibrated
+
+        return trace_calibrated(scene, rays, poly, t, stats, monitor, search)
     m = scene.materials
     search = search or BruteForce(scene.polygons)
     levels = []

@@ -8,10 +8,13 @@ import numpy as np
 
 from .algorithm_a import render_a
 from .intersect import BruteForce
+from .octree import MIN_POLYGONS, make_search
 from .scene import Scene, load_scene
 from .stats import Monitor, RenderStats
 
-ALGORITHMS = ("A", "B", "B-adaptive")
+ALGORITHMS = ("A", "B", "B-adaptive", "C", "D")
+# C is A and D is B with the polygons in an octree (octree.py, the paper's conclusion)
+_BASE = {"A": "A", "B": "B", "B-adaptive": "B-adaptive", "C": "A", "D": "B"}
 
 
 @dataclass
@@ -21,36 +24,81 @@ class RenderResult:
     polygon_ids: np.ndarray  # int32 (H, W): face seen at each pixel (input numbering), -1: none
 
 
-def render(scene, algorithm: str = "A", mesh: int = 4, progress=None, cancel=None, **options):
-    """Renders a Scene (or anything load_scene takes) with Algorithm A, B or B-adaptive.
+def render(
+    scene,
+    algorithm: str = "A",
+    mesh: int = 4,
+    progress=None,
+    cancel=None,
+    workers: int = 1,
+    octree_min_polygons: int = MIN_POLYGONS,
+    **options,
+):
+    """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
 
     ``progress(fraction, phase)`` is called and ``cancel()`` polled between chunks of work; when
-    ``cancel()`` returns True the render stops with RenderCancelled.
+    ``cancel()`` returns True the render stops with RenderCancelled. ``workers`` > 1 grows the
+    ray trees on that many worker processes (parallel.py); the image is the same. C and D build
+    no octree below ``octree_min_polygons`` polygons (the brute force is faster there);
+    ``stats["search"]`` says which search ran.
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     if algorithm not in ALGORITHMS:
         raise ValueError(f"unknown algorithm '{algorithm}' (one of {', '.join(ALGORITHMS)})")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
+    if _BASE[algorithm] != "A" and (
+        isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1
+    ):
+        raise ValueError(f"mesh size must be a whole number >= 1, got {mesh!r}")
     monitor = Monitor(progress, cancel)
     stats = RenderStats(scene, algorithm)
-    search = BruteForce(scene.polygons)
-    if algorithm == "A":
-        image, ids = render_a(scene, stats, monitor, search)
+    if algorithm in ("C", "D"):
+        search = make_search(scene.polygons, octree_min_polygons)
     else:
-        from .algorithm_b import render_b
+        search = BruteForce(scene.polygons)
+    stats.extra["search"] = search.name
+    if hasattr(search, "info"):
+        stats.extra["octree"] = search.info()
+    stats.extra["workers"] = int(workers)
+    if workers > 1:
+        from .parallel import WorkerPool
 
-        if isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1:
-            raise ValueError(f"mesh size must be a whole number >= 1, got {mesh!r}")
-        stats.extra["mesh"] = int(mesh)
-        image, ids = render_b(
-            scene, stats, monitor, search, int(mesh), adaptive=algorithm != "B", **options
-        )
+        with WorkerPool(scene, search, int(workers)) as pool:
+            image, ids = _run(scene, _BASE[algorithm], mesh, stats, monitor, search, pool, options)
+    else:
+        image, ids = _run(scene, _BASE[algorithm], mesh, stats, monitor, search, None, options)
     monitor.progress(1.0, "done")
     result_stats = stats.finish()
     if scene.warnings:
         result_stats["warnings"] = list(scene.warnings)
-    image32 = image.astype(np.float32)
+    with np.errstate(over="ignore"):  # values beyond float32 are counted just below
+        image32 = image.astype(np.float32)
     over = ~np.isfinite(image32) | (image32 > np.finfo(np.float32).max)
     result_stats["non_finite_pixels"] = int(np.count_nonzero(over.any(axis=-1)))
-    face_ids = np.where(ids >= 0, scene.polygons.face_id[np.maximum(ids, 0)], -1)
+    # (a scene whose faces are all degenerate has no polygon to index: every id is -1)
+    face_of = np.append(scene.polygons.face_id, -1)
+    face_ids = np.where(ids >= 0, face_of[np.where(ids >= 0, ids, -1)], -1)
     return RenderResult(image32, result_stats, face_ids.astype(np.int32))
+
+
+def _run(scene, algorithm, mesh, stats, monitor, search, pool, options):
+    """The image and polygon ids of Algorithm A, B or B-adaptive with the given search."""
+    if algorithm == "A":
+        image, ids = render_a(scene, stats, monitor, search, pool=pool)
+    else:
+        from .algorithm_b import render_b
+
+        stats.extra["mesh"] = int(mesh)
+        image, ids = render_b(
+            scene,
+            stats,
+            monitor,
+            search,
+            int(mesh),
+            adaptive=algorithm != "B",
+            pool=pool,
+            **options,
+        )
+    return image, ids

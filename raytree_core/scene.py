@@ -24,7 +24,11 @@ FORMAT = "raytree-scene"
 VERSION = 1
 SHADING_MODELS = ("paper", "calibrated")
 VISIBILITY_RULES = ("nearest", "paper")
+REFERENCE_POWER_W = 1000.0  # calibrated mode: a lamp of intensity 1.0 without power_w
 MAX_TREE_DEPTH = 64  # a deeper tree is certainly a typo, and its cost is exponential
+# Positions are kept within +-1e150 and the camera's look-at at least 1e-150 from its eye: the
+# core squares distances, which beyond those overflow or underflow float64 (docs/stability.md).
+COORD_LIMIT = 1e150
 
 
 @dataclass
@@ -39,6 +43,12 @@ class Materials:
     shininess: np.ndarray
     kt: np.ndarray
     ior: np.ndarray
+    # The calibrated model's BSDF weights (calibrated.py, docs/cycles.md), always filled: from
+    # the optional keys albedo, mirror, glass, transparent, else derived from the paper's ones.
+    albedo: np.ndarray | None = None  # (M, 3) Lambertian albedo
+    mirror: np.ndarray | None = None  # (M, 3) perfect-mirror reflectance
+    glass: np.ndarray | None = None  # (M, 3) Fresnel glass weight (tint), refracting with ior
+    transparent: np.ndarray | None = None  # (M,) Transparent BSDF weight (passes shadow light)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -123,6 +133,16 @@ def _unit(value: Any, where: str) -> np.ndarray:
     return v / length
 
 
+def _in_range(p: np.ndarray, where: str) -> None:
+    big = np.abs(p) > COORD_LIMIT
+    if big.any():
+        raise SceneError(
+            where,
+            f"coordinate {p[big][0]:g} is beyond +-{COORD_LIMIT:g}, the range the renderer "
+            "computes in (squared distances must stay finite in float64)",
+        )
+
+
 def _optional(obj: dict, key: str, default: Any) -> Any:
     return obj.get(key, default) if isinstance(obj, dict) else default
 
@@ -147,7 +167,16 @@ def _parse_camera(data: Any) -> Camera:
     width = _integer(_need(data, "width", where), f"{where}.width", lo=1)
     height = _integer(_need(data, "height", where), f"{where}.height", lo=1)
     shift = _vector(_optional(data, "shift", [0, 0]), f"{where}.shift", n=2)
+    _in_range(eye, f"{where}.eye")
+    _in_range(look_at, f"{where}.look_at")
     forward = look_at - eye
+    gap = float(np.abs(forward).max())
+    if 0 < gap < 1 / COORD_LIMIT:
+        raise SceneError(
+            f"{where}.look_at",
+            f"is {gap:g} from camera.eye, below {1 / COORD_LIMIT:g}: squared distances "
+            "underflow in float64 (scale the scene up)",
+        )
     if not np.linalg.norm(forward) > 0:
         raise SceneError(f"{where}.look_at", "equals camera.eye (no viewing direction)")
     right = np.cross(forward, up)
@@ -164,7 +193,7 @@ def _parse_materials(data: Any) -> Materials:
     if not data:
         # A scene without materials still renders: one neutral grey, documented in scene-format.
         data = [{"name": "default"}]
-    names, rows = [], []
+    names, rows, calibrated = [], [], []
     for i, m in enumerate(data):
         w = f"materials[{i}]"
         if not isinstance(m, dict):
@@ -181,7 +210,9 @@ def _parse_materials(data: Any) -> Materials:
                 _number(m.get("ior", 1.0), f"{w}.ior", lo=0, lo_open=True),
             )
         )
+        calibrated.append(_calibrated_material(m, w, rows[-1]))
     cols = list(zip(*rows, strict=True))
+    cal = list(zip(*calibrated, strict=True))
     return Materials(
         names=names,
         color=np.array(cols[0], dtype=np.float64).reshape(-1, 3),
@@ -191,7 +222,26 @@ def _parse_materials(data: Any) -> Materials:
         shininess=np.array(cols[4]),
         kt=np.array(cols[5]),
         ior=np.array(cols[6]),
+        albedo=np.array(cal[0], dtype=np.float64).reshape(-1, 3),
+        mirror=np.array(cal[1], dtype=np.float64).reshape(-1, 3),
+        glass=np.array(cal[2], dtype=np.float64).reshape(-1, 3),
+        transparent=np.array(cal[3], dtype=np.float64),
     )
+
+
+def _calibrated_material(m: dict, w: str, paper: tuple):
+    """The calibrated model's weights of one material (optional keys, docs/cycles.md).
+
+    Without them a paper material maps as: albedo = kd * color, mirror = ks (grey), and kt as
+    a Transparent BSDF when ior == 1 (the ray goes straight on) or as glass otherwise.
+    """
+    color, _ka, kd, ks, _n, kt, ior = paper
+    albedo = _vector(m.get("albedo", (kd * color).tolist()), f"{w}.albedo", lo=0)
+    mirror = _vector(m.get("mirror", [ks] * 3), f"{w}.mirror", lo=0)
+    glass = _vector(m.get("glass", [kt if ior != 1.0 else 0.0] * 3), f"{w}.glass", lo=0)
+    default_transparent = kt if ior == 1.0 else 0.0
+    transparent = _number(m.get("transparent", default_transparent), f"{w}.transparent", lo=0, hi=1)
+    return albedo, mirror, glass, transparent
 
 
 def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[list], list]:
@@ -220,6 +270,9 @@ def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[l
         bad = np.nonzero(~np.isfinite(v).all(axis=1))[0]
         if len(bad):
             raise SceneError(f"{w}.vertices[{bad[0]}]", "expected finite numbers")
+        far = np.nonzero((np.abs(v) > COORD_LIMIT).any(axis=1))[0]
+        if len(far):
+            _in_range(v[far[0]], f"{w}.vertices[{far[0]}]")
         faces = _need(mesh, "faces", w)
         if not isinstance(faces, list):
             raise SceneError(f"{w}.faces", "expected a list of lists of vertex indices")
@@ -266,9 +319,16 @@ def _parse_lights(data: Any) -> list[Light]:
         w = f"lights[{i}]"
         kind = _text(_need(lt, "type", w), f"{w}.type")
         position = _vector(_need(lt, "position", w), f"{w}.position")
+        _in_range(position, f"{w}.position")
         color = _vector(lt.get("color", [1, 1, 1]), f"{w}.color", lo=0)
         intensity = _number(lt.get("intensity", 1.0), f"{w}.intensity", lo=0)
         radiance = color * intensity
+        # Calibrated mode (docs/cycles.md): Blender's Power in watts; without it, the add-on's
+        # mapping backwards (intensity 1.0 is a 1000 W lamp, addon/export.py).
+        power_w = _number(lt.get("power_w", intensity * REFERENCE_POWER_W), f"{w}.power_w", lo=0)
+        axis_cosine = lt.get("axis_cosine", False)
+        if not isinstance(axis_cosine, bool):
+            raise SceneError(f"{w}.axis_cosine", "expected true or false")
         if kind == "point":
             lights.append(Light.point(position, radiance))
         elif kind == "spot":
@@ -276,6 +336,7 @@ def _parse_lights(data: Any) -> list[Light]:
             angle = _number(_need(lt, "angle_deg", w), f"{w}.angle_deg", 0, 180, True)
             blend = _number(lt.get("blend", 0.0), f"{w}.blend", 0, 1)
             lights.append(Light.spot(position, radiance, direction, angle, blend))
+            lights[-1].axis_cosine = axis_cosine
         elif kind == "flap":
             direction = _unit(_need(lt, "direction", w), f"{w}.direction")
             up = _vector(lt.get("up", [0, 1, 0]), f"{w}.up")
@@ -286,6 +347,7 @@ def _parse_lights(data: Any) -> list[Light]:
             lights.append(Light.flap(position, radiance, direction, up, size))
         else:
             raise SceneError(f"{w}.type", f"unknown light type '{kind}' (point, spot or flap)")
+        lights[-1].power = color * power_w
     return lights
 
 

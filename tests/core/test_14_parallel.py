@@ -1,0 +1,125 @@
+"""Both cores: a render on worker processes is the single-process render, and it never leaves a
+process behind (a worker that dies, a cancel)."""
+
+import json
+import multiprocessing as mp
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from raytree_core import RenderCancelled, load_scene, render
+from raytree_core.intersect import BruteForce
+from raytree_core.parallel import WorkerError, WorkerPool, python_executable
+from raytree_core.stats import RenderStats
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def sample(name, width=48, height=36):
+    with open(os.path.join(ROOT, "blend_samples", name), encoding="utf-8") as fh:
+        data = json.load(fh)
+    data["camera"]["width"], data["camera"]["height"] = width, height
+    return data
+
+
+@pytest.mark.parametrize(
+    "name,algorithm",
+    [("room_mirror.json", "A"), ("instances.json", "C"), ("room_mirror.json", "B-adaptive")],
+)
+def test_01_two_workers_render_the_single_process_image_with_the_same_counts(name, algorithm):
+    spec = sample(name)
+    one = render(spec, algorithm, octree_min_polygons=0)
+    two = render(spec, algorithm, workers=2, octree_min_polygons=0)
+    assert two.stats["workers"] == 2
+    # each tree is grown whole by one process: the same numbers, bit for bit
+    np.testing.assert_array_equal(two.image, one.image)
+    np.testing.assert_array_equal(two.polygon_ids, one.polygon_ids)
+    assert two.stats["rays"] == one.stats["rays"]
+    assert two.stats["culling"] == one.stats["culling"]
+    assert two.stats.get("cells") == one.stats.get("cells")
+    assert mp.active_children() == []
+
+
+class DiesInWorker(BruteForce):
+    """A search that kills its process at the first ray (as the OOM killer would)."""
+
+    def intersect(self, rays, counters):
+        os._exit(3)
+
+    def transmittance(self, rays, kt, counters):
+        os._exit(3)
+
+
+def _roots(scene):
+    cam = scene.camera
+    rows, cols = np.divmod(np.arange(cam.width * cam.height), cam.width)
+    d = cam.directions(rows, cols)
+    return cam.eye, d, np.zeros(len(d), dtype=np.int64), np.full(len(d), 5.0)
+
+
+def test_02_a_worker_that_dies_gives_a_clear_error_and_no_stray_process():
+    scene = load_scene(sample("room_mirror.json"))
+    pool = WorkerPool(scene, DiesInWorker(scene.polygons), 2)
+    procs = list(pool.procs)
+    eye, d, poly, t = _roots(scene)
+    with pytest.raises(WorkerError, match=r"worker process \d \(pid \d+\) died .*exit code 3"):
+        pool.trace(eye, d, poly, t, RenderStats(scene, "A"), None)
+    assert not any(p.is_alive() for p in procs)
+    pool.close()  # closing twice is harmless
+    assert mp.active_children() == []
+
+
+def test_03_a_cancel_during_the_ray_trees_stops_every_worker():
+    spec = sample("room_mirror.json", 64, 48)
+    phases = []
+
+    def progress(fraction, phase):
+        phases.append(phase)
+
+    with pytest.raises(RenderCancelled):
+        render(spec, "A", workers=2, progress=progress, cancel=lambda: "ray trees" in phases)
+    assert "ray trees" in phases  # the cancel came while the workers were busy
+    assert mp.active_children() == []
+
+
+def test_04_workers_run_a_real_python_even_when_sys_executable_is_blender(monkeypatch):
+    monkeypatch.delenv("RAYTREE_PYTHON", raising=False)
+    monkeypatch.setattr(sys, "executable", "/opt/blender/blender")
+    exe = python_executable()
+    assert os.path.basename(exe).startswith("python")
+    out = subprocess.run(
+        [exe, "-c", "import sys; print(sys.version_info[:2])"], capture_output=True, text=True
+    )
+    assert out.stdout.strip() == str(tuple(sys.version_info[:2]))
+    monkeypatch.setenv("RAYTREE_PYTHON", "/nonexistent/python")
+    with pytest.raises(WorkerError, match="RAYTREE_PYTHON"):
+        python_executable()
+
+
+def test_05_bad_worker_counts_are_refused():
+    for bad in (0, -1, 1.5, True):
+        with pytest.raises(ValueError, match="workers"):
+            render(sample("room_mirror.json", 8, 6), "A", workers=bad)
+
+
+def test_06_cli_workers(tmp_path):
+    spec = sample("instances.json", 40, 30)
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(spec))
+    out = tmp_path / "img.npy"
+    cmd = [sys.executable, "-m", "raytree_core", "render", str(path), "-q"]
+    r = subprocess.run([*cmd, "--algorithm", "C", "--workers", "2", "--out", str(out)], cwd=ROOT)
+    assert r.returncode == 0
+    np.testing.assert_allclose(np.load(out), render(spec, "A").image, rtol=1e-5, atol=1e-6)
+    bad = subprocess.run(
+        [*cmd, "--workers", "0", "--out", str(tmp_path / "x.npy")],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
+    assert bad.returncode == 2
+    assert bad.stderr.count("\n") == 1 and "--workers" in bad.stderr
+    assert not (tmp_path / "x.npy").exists()

@@ -1,0 +1,225 @@
+"""RayTree's calibrated mode against Cycles, written once and run in both Blender lanes.
+
+Each ``check_*`` starts from Blender's empty factory scene, builds a tiny scene with bpy,
+renders it with Cycles (addon/cycles_compare.py's comparable settings) and with RayTree, and
+asserts. The bpy 5.0 lane (test_bpy.py) runs them in-process; the Debian Blender 3.4 lane
+(test_cli.py) runs them inside ``blender -b --factory-startup --python cli_driver.py``. No
+pytest here: this module must also run inside Debian's Blender.
+
+The scene: a camera 4 m above a diffuse floor, looking straight down, horizontal field of view
+with tan(fov / 2) = 0.75, 48 x 36 pixels. Pixel (row r from the top, column c) is seen at the
+floor point x = ((c + 0.5) / 48 * 2 - 1) * 3, y = (1 - (r + 0.5) / 36 * 2) * 2.25 (Blender's
+camera: the image's top is the camera's +Y, its width spans the sensor).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import sys
+import tempfile
+
+import bpy
+import numpy as np
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+if REPO not in sys.path:
+    sys.path.insert(0, REPO)
+
+from addon import cycles_compare as cc  # noqa: E402
+from addon.core import core  # noqa: E402
+
+W, H = 48, 36
+CAMERA_HEIGHT = 4.0
+TAN_HALF = 0.75
+ALBEDO = 0.6
+PIXELS = [(5, 5), (10, 30), (18, 24), (25, 40), (30, 8), (17, 12), (3, 44)]
+NEW_SPOT = bpy.app.version >= (4, 0, 0)  # Cycles 4.0 dropped the spot's cos(angle) factor
+
+
+def reset():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+
+
+def floor_point(r, c):
+    x = ((c + 0.5) / W * 2 - 1) * TAN_HALF * CAMERA_HEIGHT
+    y = (1 - (r + 0.5) / H * 2) * TAN_HALF * CAMERA_HEIGHT * H / W
+    return np.array([x, y, 0.0])
+
+
+def plane_scene(kind, location, power, **lamp_settings):
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = W, H
+    scene.render.resolution_percentage = 100
+    world = bpy.data.worlds.new("Black")
+    world.color = (0.0, 0.0, 0.0)
+    if world.node_tree is not None:
+        for node in world.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeBackground":
+                node.inputs["Color"].default_value = (0, 0, 0, 1)
+    scene.world = world
+    mat = bpy.data.materials.new("Floor")
+    if bpy.app.version < (5, 0, 0):  # 5.0: node materials always (use_nodes deprecated)
+        mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    for node in list(nodes):
+        if node.bl_idname != "ShaderNodeOutputMaterial":
+            nodes.remove(node)
+    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    bsdf = nodes.new("ShaderNodeBsdfDiffuse")
+    bsdf.inputs["Color"].default_value = (ALBEDO, ALBEDO, ALBEDO, 1)
+    mat.node_tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    me = bpy.data.meshes.new("Floor")
+    me.from_pydata([(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)], [], [(0, 1, 2, 3)])
+    me.materials.append(mat)
+    floor = bpy.data.objects.new("Floor", me)
+    scene.collection.objects.link(floor)
+    cam = bpy.data.cameras.new("Camera")
+    cam.sensor_fit = "HORIZONTAL"
+    cam.angle = 2 * math.atan(TAN_HALF)
+    cam_obj = bpy.data.objects.new("Camera", cam)
+    cam_obj.location = (0, 0, CAMERA_HEIGHT)  # no rotation: looks down -Z, image top is +Y
+    scene.collection.objects.link(cam_obj)
+    scene.camera = cam_obj
+    light = bpy.data.lights.new("Lamp", kind)
+    light.energy = power
+    light.shadow_soft_size = 0.0
+    for key, value in lamp_settings.items():
+        setattr(light, key, value)
+    lamp = bpy.data.objects.new("Lamp", light)
+    lamp.location = location  # no rotation: a spot points down -Z
+    scene.collection.objects.link(lamp)
+    return scene
+
+
+def render_both(scene, samples=16):
+    """(Cycles image, calibrated A image), both (H, W, 3) linear, row 0 at the top."""
+    _, calibrated = cc.export_both(bpy.context, [])
+    raytree = core.render(calibrated, "A").image
+    with tempfile.TemporaryDirectory(prefix="raytree-test-") as folder:
+        with cc.SettingsGuard() as guard:
+            guard.apply(
+                cc.comparable_settings(
+                    scene, calibrated.max_depth, samples, os.path.join(folder, "x")
+                )
+            )
+            cycles, _ = cc.render_cycles(scene, samples, folder)
+    return cycles, raytree
+
+
+def lambert(point, lamp, power):
+    """albedo / pi * P / (4 pi) * cos(theta) / r^2 for a lamp above the floor."""
+    rel = np.asarray(lamp, float) - point
+    r = float(np.linalg.norm(rel))
+    return ALBEDO / math.pi * power / (4 * math.pi) * (rel[2] / r) / r**2
+
+
+# ---------------------------------------------------------------- checks
+
+
+def check_point_lamp_on_a_diffuse_plane():
+    lamp, power = (0.7, -0.4, 2.0), 300.0
+    scene = plane_scene("POINT", lamp, power)
+    cycles, raytree = render_both(scene)
+    for r, c in PIXELS:
+        expect = lambert(floor_point(r, c), lamp, power)
+        got_c, got_r = float(cycles[r, c, 1]), float(raytree[r, c, 1])
+        assert abs(got_c - expect) <= 0.02 * expect, (r, c, got_c, expect, "Cycles vs analytic")
+        assert abs(got_r - got_c) <= 0.02 * got_c, (r, c, got_r, got_c, "RayTree vs Cycles")
+
+
+def check_spot_cone_edge_on_the_same_pixels():
+    # A spot 2.5 m above the floor pointing down, 60 deg cone, hard edge: the floor is lit
+    # within 2.5 tan(30 deg) of the point below it. Pixels whose centre lies within 1 cm of that
+    # circle are left out (either answer is right there).
+    lamp, power, size = (0.3, 0.2, 2.5), 500.0, math.radians(60.0)
+    scene = plane_scene("SPOT", lamp, power, spot_size=size, spot_blend=0.0)
+    cycles, raytree = render_both(scene)
+    radius = lamp[2] * math.tan(size / 2)
+    rows, cols = np.mgrid[0:H, 0:W]
+    x = ((cols + 0.5) / W * 2 - 1) * TAN_HALF * CAMERA_HEIGHT
+    y = (1 - (rows + 0.5) / H * 2) * TAN_HALF * CAMERA_HEIGHT * H / W
+    dist = np.hypot(x - lamp[0], y - lamp[1])
+    clear = np.abs(dist - radius) > 0.01
+    inside = dist < radius
+    lit_c = cycles[..., 0] > 1e-6
+    lit_r = raytree[..., 0] > 1e-6
+    assert inside.sum() > 100 and (~inside & clear).sum() > 100, "the edge must cross the image"
+    assert np.array_equal(lit_c[clear], inside[clear]), "Cycles' cone is not the analytic one"
+    assert np.array_equal(lit_r[clear], lit_c[clear]), "RayTree's cone edge differs from Cycles'"
+    # Inside the cone: the point lamp's value, times cos(angle from the axis) before 4.0.
+    for r, c in PIXELS:
+        if not (inside[r, c] and clear[r, c]):
+            continue
+        p = floor_point(r, c)
+        cos_a = lamp[2] / float(np.linalg.norm(np.asarray(lamp) - p))
+        expect = lambert(p, lamp, power) * (1.0 if NEW_SPOT else cos_a)
+        got_c, got_r = float(cycles[r, c, 0]), float(raytree[r, c, 0])
+        assert abs(got_c - expect) <= 0.02 * expect, (r, c, got_c, expect, "Cycles spot")
+        assert abs(got_r - got_c) <= 0.02 * got_c, (r, c, got_r, got_c, "RayTree spot")
+
+
+def _snapshot(scene):
+    owners = {
+        "render": scene.render,
+        "image_settings": scene.render.image_settings,
+        "cycles": scene.cycles,
+        "view_settings": scene.view_settings,
+        "display_settings": scene.display_settings,
+    }
+    for obj in scene.objects:
+        if obj.type == "LIGHT":
+            owners[f"light {obj.data.name}"] = obj.data
+    snap = {}
+    for label, owner in owners.items():
+        for prop in owner.bl_rna.properties:
+            if prop.identifier == "rna_type" or prop.type in ("POINTER", "COLLECTION"):
+                continue
+            value = getattr(owner, prop.identifier)
+            if hasattr(value, "__len__") and not isinstance(value, str):
+                value = tuple(value)
+            snap[f"{label}.{prop.identifier}"] = value
+    return snap
+
+
+def check_user_render_settings_are_restored():
+    scene = plane_scene("POINT", (0.5, 0.0, 2.0), 200.0)
+    scene.render.engine = "BLENDER_WORKBENCH"
+    scene.render.filepath = "//user_output_"
+    scene.render.image_settings.file_format = "PNG"
+    scene.render.film_transparent = True
+    cy = scene.cycles
+    cy.samples, cy.diffuse_bounces, cy.glossy_bounces, cy.max_bounces = 7, 3, 5, 9
+    cy.sample_clamp_indirect, cy.filter_width = 10.0, 2.5
+    cy.pixel_filter_type = "BLACKMAN_HARRIS"
+    cy.use_denoising, cy.seed = True, 42
+    # The factory view transform (Filmic in 3.4, AgX in 5.0) is left: it is not Standard.
+    scene.view_settings.exposure, scene.view_settings.gamma = 0.3, 1.2
+    light = scene.objects["Lamp"].data
+    light.shadow_soft_size = 0.25
+    if hasattr(light, "use_soft_falloff"):
+        light.use_soft_falloff = True
+    before = _snapshot(scene)
+    images_before = {img.name for img in bpy.data.images}
+    with tempfile.TemporaryDirectory(prefix="raytree-test-report-") as out:
+        results = cc.compare_cycles(bpy.context, [1, 2], out, reference_samples=4)
+        written = sorted(os.listdir(out))
+    after = _snapshot(scene)
+    changed = {k: (before[k], after.get(k)) for k in before if before[k] != after.get(k)}
+    assert not changed, f"settings changed by the comparison: {changed}"
+    # Only RayTree's two images are new (and Blender's own Render Result, which any render
+    # makes): the EXRs read back are gone again.
+    images_after = {img.name for img in bpy.data.images} - {"Render Result"}
+    assert images_after - images_before == {cc.SIDE_BY_SIDE_IMAGE, cc.DIFFERENCE_IMAGE}, (
+        images_after - images_before
+    )
+    side = bpy.data.images[cc.SIDE_BY_SIDE_IMAGE]
+    assert tuple(side.size) == (3 * W + 4, H), tuple(side.size)
+    for name in ("results.json", "report.md", "side_by_side.png", "difference.png"):
+        assert name in written, (name, written)
+    assert [r["samples"] for r in results["cycles"]] == [1, 2]
+
+
+CHECKS = {
+    name: fn for name, fn in sorted(globals().items()) if name.startswith("check_") and callable(fn)
+}

@@ -1,0 +1,106 @@
+"""The comparison's measures and targets on images whose differences are known by construction.
+
+The reference is 0.5 everywhere (20 x 30); polygon 0 covers columns 0-14 and polygon 1 columns
+15-29, so the 1-pixel silhouette band is columns 14 and 15.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+pytestmark = pytest.mark.blender
+
+H, W = 20, 30
+
+
+@pytest.fixture
+def cc(cycles_bpy):
+    from addon import cycles_compare
+
+    return cycles_compare
+
+
+def _ids():
+    ids = np.zeros((H, W), dtype=np.int32)
+    ids[:, 15:] = 1
+    return ids
+
+
+def _runs():
+    ref = np.full((H, W, 3), 0.5, dtype=np.float32)
+    rows_off = ref.copy()
+    rows_off[:2] += 0.05  # 2 of 20 rows, every column: 10% of the pixels, 0.05 too bright
+    band_off = ref.copy()
+    band_off[:, 14] = 1.0  # only inside the silhouette band
+    raytree = [
+        {"shading": "calibrated", "algorithm": "A", "seconds": 0.2, "image": rows_off},
+        {"shading": "paper", "algorithm": "A", "seconds": 0.1, "image": band_off},
+    ]
+    for r in raytree:
+        r["ids"] = _ids()
+    cycles = [
+        {"samples": 1, "seconds": 0.1, "image": ref + 0.1},
+        {"samples": 4, "seconds": 0.4, "image": ref + 0.001},
+    ]
+    return ref, cycles, raytree
+
+
+def test_measures_of_known_differences(cc):
+    ref, cycles, raytree = _runs()
+    mask = cc.compare_images(ref, cycles, raytree)
+    assert (~mask).sum() == 2 * H  # columns 14 and 15
+    e = raytree[0]["errors"]
+    assert e["rel_mse"] == pytest.approx(0.1 * (0.05 / 0.51) ** 2, rel=1e-4)
+    assert e["rmse"] == pytest.approx(math.sqrt(0.1 * 0.05**2), rel=1e-4)
+    assert e["mean_abs"] == pytest.approx(0.1 * 0.05, rel=1e-4)
+    assert e["max"] == pytest.approx(0.05, rel=1e-4)
+    assert e["p99"] == pytest.approx(0.05, rel=1e-4)
+    # sRGB(0.55) - sRGB(0.5) = 0.028 > 4/255: each of the 10% is a visible difference
+    assert e["share_visible"] == pytest.approx(0.1)
+    # whole rows: masking two columns keeps the same proportions
+    assert raytree[0]["errors_without_edges"]["rel_mse"] == pytest.approx(e["rel_mse"], rel=1e-4)
+    band = raytree[1]
+    assert band["errors"]["max"] == pytest.approx(0.5)
+    assert band["errors"]["share_visible"] == pytest.approx(1 / W)
+    assert band["errors_without_edges"]["rel_mse"] == 0.0
+    assert band["errors_without_edges"]["max"] == 0.0
+    assert cycles[0]["errors"]["rel_mse"] == pytest.approx((0.1 / 0.51) ** 2, rel=1e-4)
+
+
+def test_cycles_error_at_the_same_time_is_interpolated_log_log(cc):
+    recs = [
+        {"seconds": 0.1, "errors_without_edges": {"rel_mse": 1e-2}},
+        {"seconds": 0.4, "errors_without_edges": {"rel_mse": 1e-4}},
+    ]
+    # 0.2 s is the geometric mean of 0.1 and 0.4, so the error is that of 1e-2 and 1e-4
+    assert cc.cycles_error_at(recs, 0.2) == pytest.approx(1e-3, rel=1e-9)
+    assert cc.cycles_error_at(recs, 0.05) is None  # before Cycles' first image
+    assert cc.cycles_error_at(recs, 1.0) == pytest.approx(1e-4)  # converged: its last value
+
+
+def test_targets_and_report(cc):
+    ref, cycles, raytree = _runs()
+    mask = cc.compare_images(ref, cycles, raytree)
+
+    class Cam:
+        width, height = W, H
+
+    class Scene:
+        camera, polygons, lights, max_depth = Cam, [0, 1], [], 2
+
+    results = cc.summarise(None, Scene, 64, 1.0, cycles, raytree, mask)
+    results.update(blender="test", warnings=[])
+    t = results["targets"]
+    rel = 0.1 * (0.05 / 0.51) ** 2
+    assert t["calibrated_A_rel_mse_without_edges"] == pytest.approx(rel, rel=1e-4)
+    assert t["rel_mse_met"] is True
+    # Cycles at 0.2 s: log-log between (0.1 s, (0.1/0.51)^2) and (0.4 s, (0.001/0.51)^2)
+    expect = math.sqrt((0.1 / 0.51) ** 2 * (0.001 / 0.51) ** 2)
+    assert t["cycles_rel_mse_at_same_time"] == pytest.approx(expect, rel=1e-3)
+    assert t["faster_to_lower_error"] is (rel < expect)
+    text = cc.report_markdown(results)
+    assert f"{rel:.4%}" in text and "met" in text
+    assert "| RayTree | calibrated | A | 0.200 |" in text
