@@ -41,12 +41,18 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
             self.update_stats("", f"RayTree {label} | {phase.replace('_', ' ')} {fraction:.0%}")
 
         try:
-            result = run_core(core_scene, algorithm, mesh, progress, self.test_break)
+            result = run_core(
+                core_scene, algorithm, mesh, progress, self.test_break, settings.workers
+            )
         except core.RenderCancelled:
             LAST["status"] = "cancelled"
             self.update_stats("", "RayTree: cancelled")
             return
-        except (ValueError, MemoryError) as exc:  # e.g. an algorithm this core does not have
+        except (
+            ValueError,
+            MemoryError,
+            core.WorkerError,
+        ) as exc:  # e.g. an algorithm this core does not have
             self._fail(str(exc))
             return
 

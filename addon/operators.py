@@ -110,7 +110,11 @@ class RAYTREE_OT_render(bpy.types.Operator):
             wm.progress_begin(0.0, 1.0)
             try:
                 result = run_core(
-                    scene, self.algorithm, self.mesh, lambda f, _p: wm.progress_update(f)
+                    scene,
+                    self.algorithm,
+                    self.mesh,
+                    lambda f, _p: wm.progress_update(f),
+                    workers=context.scene.raytree.workers,
                 )
             finally:
                 wm.progress_end()
@@ -120,7 +124,7 @@ class RAYTREE_OT_render(bpy.types.Operator):
         except core.RenderCancelled:
             self.report({"WARNING"}, "RayTree render cancelled")
             return {"CANCELLED"}
-        except ValueError as exc:
+        except (ValueError, core.WorkerError) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
         self._finish(context, result)
@@ -134,6 +138,7 @@ class RAYTREE_OT_render(bpy.types.Operator):
         except RenderFailed as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        workers = context.scene.raytree.workers  # read here: the thread must not touch bpy
         self._cancel = threading.Event()
         self._outcome = {}
         self._progress = [0.0, ""]
@@ -146,6 +151,7 @@ class RAYTREE_OT_render(bpy.types.Operator):
                     self.mesh,
                     lambda f, p: self._progress.__setitem__(slice(0, 2), [f, p]),
                     self._cancel.is_set,
+                    workers,
                 )
             except BaseException as exc:  # handed to the main thread, reported there
                 self._outcome["error"] = exc

@@ -94,6 +94,15 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         ],
         default="NEAREST",
     )
+    workers: IntProperty(
+        name="Workers",
+        default=1,
+        min=1,
+        soft_max=8,
+        max=64,
+        description="Worker processes that grow the ray trees (2 uses both cores of a "
+        "2-core machine); the image is the same for any number",
+    )
     shading: EnumProperty(
         name="Shading",
         items=[

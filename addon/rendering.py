@@ -38,9 +38,10 @@ def prepare(depsgraph, warnings):
     return data, scene
 
 
-def run_core(scene, algorithm, mesh, progress=None, cancel=None):
+def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1):
     """core.render with RayTree's cancel flag and progress hooks; the algorithm as the enum
-    identifier ('A', 'B', 'B_ADAPTIVE')."""
+    identifier ('A', 'B', 'B_ADAPTIVE'). ``workers`` > 1 renders on that many worker
+    processes (plain Python processes: the core never needs bpy, raytree_core/parallel.py)."""
 
     def on_progress(fraction, phase):
         if progress is not None:
@@ -52,6 +53,8 @@ def run_core(scene, algorithm, mesh, progress=None, cancel=None):
         return CANCEL.is_set() or (cancel is not None and bool(cancel()))
 
     kwargs = {"progress": on_progress, "cancel": should_cancel}
+    if int(workers) > 1:
+        kwargs["workers"] = int(workers)
     if CORE_ALGORITHM[algorithm] not in WITHOUT_MESH:
         kwargs["mesh"] = int(mesh)
     t0 = time.perf_counter()

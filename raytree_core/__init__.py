@@ -4,7 +4,7 @@ This package never imports bpy: a scene crosses into it only as the scene contra
 or a dict, docs/scene-format.md), so every scene renders and tests without Blender.
 """
 
-from .errors import RenderCancelled, SceneError
+from .errors import RenderCancelled, SceneError, WorkerError
 from .render import ALGORITHMS, RenderResult, render
 from .scene import Scene, load_scene
 
@@ -15,6 +15,7 @@ __all__ = [
     "RenderResult",
     "Scene",
     "SceneError",
+    "WorkerError",
     "load_scene",
     "render",
 ]

@@ -49,7 +49,10 @@ def render_a(scene, stats, monitor, search, pool=None):
     cam = scene.camera
     H, W = cam.height, cam.width
     with stats.phase("shooting_rays"):
-        ids, depth = primary_visibility(scene, stats, monitor)
+        if pool is not None:  # the bands of screen lines shared among the workers
+            ids, depth = pool.primary(stats, monitor)
+        else:
+            ids, depth = primary_visibility(scene, stats, monitor)
     pix = np.flatnonzero(ids >= 0)
     stats.rays["primary"] += len(pix)
     image = np.empty((H * W, 3))

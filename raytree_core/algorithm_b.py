@@ -136,7 +136,10 @@ def render_b(
     cam = scene.camera
     H, W = cam.height, cam.width
     with stats.phase("shooting_rays"):
-        ids, depth = primary_visibility(scene, stats, monitor)
+        if pool is not None:  # the bands of screen lines shared among the workers
+            ids, depth = pool.primary(stats, monitor)
+        else:
+            ids, depth = primary_visibility(scene, stats, monitor)
     image = np.empty((H * W, 3))
     image[:] = scene.background
     pix = np.flatnonzero(ids >= 0)

@@ -12,9 +12,8 @@ import os
 import sys
 import time
 
-from .errors import RenderCancelled, SceneError
+from .errors import RenderCancelled, SceneError, WorkerError
 from .imageio import FORMATS, write_array, write_bytes, write_image
-from .parallel import WorkerError
 from .render import ALGORITHMS, render
 from .scene import load_scene
 

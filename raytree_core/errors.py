@@ -26,3 +26,7 @@ class SceneError(ValueError):
 
 class RenderCancelled(Exception):
     """Raised by a render whose ``cancel`` callback returned True between two chunks of work."""
+
+
+class WorkerError(RuntimeError):
+    """A worker process (parallel.py) died or failed while rendering a tile."""

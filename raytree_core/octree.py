@@ -7,9 +7,11 @@ Why an octree, and this one:
   split at its middle into eight; a polygon goes to every child its bounding box touches. A
   node is not split when a child would keep all its polygons (large polygons spanning the
   middle: splitting them only copies them) or at ``MAX_DEPTH``. Empty children are not
-  visited. An octree adapts to where the polygons are (a uniform grid does not: a small detailed
-  object in a large room gets one cell); a BVH would hold each polygon once, but its children
-  overlap, so near-to-far order is only approximate and its top-down build is a loop per node.
+  visited. The cells of an octree do not overlap, so the order of the cells along a ray is
+  exact and a ray can stop at the first cell holding a hit nearer than the next cell; and it
+  adapts to where the polygons are. A uniform grid does not (a small detailed object in a large
+  room gets one cell) and walks empty space cell by cell; a BVH holds each polygon once, but
+  its boxes overlap, so near-to-far order and early stopping are only approximate.
 * Traversal is batched (no Python loop per ray): the cells a batch of rays crosses are found by
   a breadth-first descent (one numpy step per level: every (ray, node) pair expands to the
   children the ray's segment meets, by the slab test), then sorted by entry distance per ray.
@@ -17,19 +19,19 @@ Why an octree, and this one:
   so a few numpy steps cover a ray's whole path); a ray leaves the batch as soon as it has a hit
   nearer than the entry of its next cell (``intersect``), or an opaque polygon on its segment
   (``transmittance``).
-* The paper's tests a to d run, pair by pair, on the polygons of the visited cells, in the same
-  form as the brute-force search (intersect.py), so the counters keep their meaning: ``tested``
+* The paper's tests a to d (culling.py, with the brute force's error bounds) run, pair by pair,
+  on the polygons of the visited cells, so the counters keep their meaning: ``tested``
   counts the (ray, polygon) pairs the octree let through (each pair once, even when the polygon
   sits in several cells the ray crosses), and each test's rejections among them.
 
 Exactness. The nearest hit is chosen among the candidates found with the same rule as the brute
 force (intersect.nearest_per_key: ties within the error bounds go to the lowest polygon index).
-Cells and polygon boxes are padded by a rounding margin, so a polygon the ray meets is always in
-a cell the ray is found to cross; a ray goes on to its next cell while that cell starts within
-``TIE_MARGIN`` (relative to the scene's size) of its best hit, so polygons that tie with the
-best hit are found too. Hence the same polygon as the brute force at every ray (test_13). The
-one possible difference: t comes from a pairwise dot product instead of a matrix product, which
-may round differently in the last bit.
+Polygon boxes are padded by their rounding margin and the slab test has a slack, so a polygon
+the ray meets is always in a cell the ray is found to cross; a ray goes on to its next cell
+while that cell starts within ``TIE_MARGIN`` (relative to the scene's size) of its best hit, so
+polygons that tie with the best hit are found too. Hence the same polygon as the brute force
+at every ray (test_13). The one possible difference: t comes from a pairwise dot product
+instead of a matrix product, which may round differently in the last bit.
 """
 
 from __future__ import annotations

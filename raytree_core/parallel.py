@@ -2,23 +2,26 @@
 
 Design:
 
-* What is split. A's and B's primary visibility (primary.py) stays in the calling process; the
-  ray trees grown from it (A: one per visible pixel; B: one per cell corner) are the bulk of the
-  work and are independent of each other, so they are cut into *tiles*: runs of consecutive
-  roots (A's pixels are in row order, so a tile is a band of image lines). Every tree is the
-  same whichever process grows it, so the image is the one of a single-process render, bit for
-  bit, and so are the ray and culling counts, which are summed over the tiles.
+* What is split. The primary visibility (primary.py cuts the image into bands of screen lines,
+  each computed alone: worker k of K takes bands k, k + K, ...), then the ray trees grown from
+  it (A: one per visible pixel; B: one per cell corner), cut into *tiles*: runs of consecutive
+  roots (A's pixels are in row order, so a tile is a band of image lines). A band or a tree is
+  the same whichever process computes it, so the image is the one of a single-process render,
+  bit for bit, and so are the ray and culling counts, which are summed over the tasks.
 * Workers are plain Python processes (the core has no bpy), started with the ``spawn``
   context: no fork of a process that may hold Blender's state or threads. Each receives the
   scene and the search structure (the octree is built once, in the caller) when it starts, then
   tiles one at a time; a free worker takes the next tile, so an uneven image still keeps both
   cores busy.
-* The interpreter. ``spawn`` runs ``sys.executable``; inside Blender that is Blender itself, so
-  the worker's interpreter is, in order: the ``RAYTREE_PYTHON`` environment variable; else
-  ``sys.executable`` if it is a Python; else a ``python3.X`` / ``python3`` found in
-  ``sys.base_prefix`` (Blender's bundled Python, ``<blender>/<version>/python/bin``); else
-  ``python3`` on the PATH. The worker gets the caller's ``sys.path`` (multiprocessing passes
-  it), so it imports this same raytree_core and numpy.
+* The interpreter. ``spawn`` runs ``sys.executable``; inside Blender that is Blender itself, or
+  (Debian's Blender) whatever ``python3.X`` comes first on the PATH, which may be another
+  installation whose numpy does not load. The worker's interpreter is, in order: the
+  ``RAYTREE_PYTHON`` environment variable; inside Blender, the Python of ``sys.base_prefix``
+  (Blender's bundled ``<blender>/<version>/python/bin/python3.X``, or the system's for a
+  distribution's Blender), then ``sys.executable`` if it is a Python; elsewhere
+  ``sys.executable`` (if a Python), then the one of ``sys.base_prefix``; last ``python3`` on
+  the PATH. The worker gets the caller's ``sys.path`` (multiprocessing passes it), so it
+  imports this same raytree_core and numpy.
 * Failure and cancel. The caller waits on the workers' pipes *and* their process sentinels, so a
   worker that dies (killed, out of memory) is noticed at once: every worker is terminated and
   joined and WorkerError says which one died and how. ``cancel()`` is polled while waiting; on
@@ -26,13 +29,13 @@ Design:
   Whatever happens, no worker outlives the render (``WorkerPool`` is a context manager whose
   exit terminates and joins them all).
 * Statistics. Ray and culling counts and the named counters of the workers are added to the
-  render's. Phase seconds are summed over the processes (CPU seconds spent in each phase);
-  the render's total stays wall-clock time.
+  render's. The ray trees' phase seconds are summed over the processes (CPU seconds spent in
+  each phase); the primary visibility counts as the caller's wall time waiting for it; the
+  render's total stays wall-clock time.
 """
 
 from __future__ import annotations
 
-import glob
 import multiprocessing as mp
 import os
 import shutil
@@ -42,7 +45,7 @@ from multiprocessing.connection import wait
 
 import numpy as np
 
-from .errors import RenderCancelled
+from .errors import RenderCancelled, WorkerError
 from .rays import Rays
 
 POLL_SECONDS = 0.05  # how often cancel() is polled while the workers run
@@ -50,29 +53,63 @@ TILES_PER_WORKER = 16
 MIN_TILE = 1024  # roots
 
 
-class WorkerError(RuntimeError):
-    """A worker process died or failed while rendering a tile."""
+def _inside_blender() -> bool:
+    """True when this Python is embedded in the Blender program (not bpy as a module)."""
+    app = getattr(sys.modules.get("bpy"), "app", None)
+    binary = getattr(app, "binary_path", "") or ""
+    return os.path.basename(binary).lower().startswith("blender")
+
+
+def _drop_blender_main_alias() -> None:
+    """Keeps Blender from crashing at exit after a render with workers.
+
+    multiprocessing's first import aliases the current main module as
+    ``sys.modules["__mp_main__"]``. Blender runs a ``--python`` script (or a text block) in a
+    temporary main module that it frees afterwards, and Blender 3.4 then segfaults at exit,
+    in addon_utils.disable_all, when it walks sys.modules and meets the dangling alias. The
+    alias is only needed in a *child* process (where spawn re-creates it), never in the
+    caller, so inside Blender it is dropped.
+    """
+    if _inside_blender() and sys.modules.get("__mp_main__") is sys.modules.get("__main__"):
+        sys.modules.pop("__mp_main__", None)
+
+
+_drop_blender_main_alias()
+
+
+def _prefix_python() -> str | None:
+    """The interpreter installed with this Python's standard library (``sys.base_prefix``):
+    for Blender, its bundled Python (or, for a distribution's Blender, the system's), the one
+    whose compiled modules (numpy) fit the ``sys.path`` the worker inherits."""
+    v = sys.version_info
+    for folder in (os.path.join(sys.base_prefix, "bin"), sys.base_prefix):
+        for name in (f"python{v.major}.{v.minor}", f"python{v.major}", "python", "python.exe"):
+            path = os.path.join(folder, name)
+            if os.path.isfile(path) and os.access(path, os.X_OK):
+                return path
+    return None
 
 
 def python_executable() -> str:
     """The Python interpreter worker processes run (see the module's docstring)."""
     env = os.environ.get("RAYTREE_PYTHON")
     if env:
-        if not os.access(env, os.X_OK):
+        if not (os.path.isfile(env) and os.access(env, os.X_OK)):
             raise WorkerError(f"RAYTREE_PYTHON={env}: not an executable file")
         return env
     exe = sys.executable or ""
-    if os.path.basename(exe).lower().startswith("python"):
-        return exe
+    is_python = os.path.basename(exe).lower().startswith("python")
+    # Inside Blender sys.executable is Blender, or a "python3.X" found on the PATH that may be
+    # another installation (a pyenv shim, say) whose numpy does not load: the prefix's first.
+    if _inside_blender():
+        candidates = [_prefix_python(), exe if is_python else None]
+    else:
+        candidates = [exe if is_python else None, _prefix_python()]
     v = sys.version_info
-    for folder in (os.path.join(sys.base_prefix, "bin"), sys.base_prefix):
-        for name in (f"python{v.major}.{v.minor}", f"python{v.major}", "python", "python.exe"):
-            found = glob.glob(os.path.join(folder, name))
-            if found and os.access(found[0], os.X_OK):
-                return found[0]
-    found = shutil.which(f"python{v.major}.{v.minor}") or shutil.which("python3")
-    if found:
-        return found
+    candidates.append(shutil.which(f"python{v.major}.{v.minor}") or shutil.which("python3"))
+    for found in candidates:
+        if found:
+            return found
     raise WorkerError(
         f"no Python interpreter for worker processes (sys.executable is {exe}); "
         "set RAYTREE_PYTHON to one"
@@ -98,7 +135,10 @@ def _start_without_main(process) -> None:
 
 
 def _worker(conn, scene, search) -> None:
-    """A worker's life: trees of tiles until told to stop (None) or the pipe closes."""
+    """A worker's life: tasks until told to stop (None) or the pipe closes. A task is
+    ("trace", roots) for the trees of a tile of roots, or ("primary", (k, K)) for a share of
+    the primary visibility's bands."""
+    from .primary import primary_visibility
     from .raytree import trace
     from .stats import RenderStats
 
@@ -109,14 +149,17 @@ def _worker(conn, scene, search) -> None:
             return
         if task is None:
             return
-        tile_id, origin, direction, poly, t = task
+        task_id, kind, args = task
         stats = RenderStats(scene, "worker")
         try:
-            colour, signature = trace(
-                scene, Rays.make(origin, direction), poly, t, stats, None, search
-            )
+            if kind == "trace":
+                origin, direction, poly, t = args
+                rays = Rays.make(origin, direction)
+                result = trace(scene, rays, poly, t, stats, None, search)
+            else:  # timed by the caller, whose phase "shooting_rays" waits for it
+                result = primary_visibility(scene, stats, None, band_share=args)
         except Exception as exc:  # sent back so the caller can name the failure
-            conn.send((tile_id, "error", f"{type(exc).__name__}: {exc}"))
+            conn.send((task_id, "error", f"{type(exc).__name__}: {exc}"))
             return
         delta = {
             "rays": stats.rays,
@@ -124,7 +167,7 @@ def _worker(conn, scene, search) -> None:
             "seconds": stats.seconds,
             "extra": stats.extra,
         }
-        conn.send((tile_id, "ok", (colour, signature, delta)))
+        conn.send((task_id, "ok", (result, delta)))
 
 
 class WorkerPool:
@@ -144,10 +187,13 @@ class WorkerPool:
             for _ in range(self.workers):
                 parent, child = ctx.Pipe()
                 p = ctx.Process(target=_worker, args=(child, scene, search), daemon=True)
-                _start_without_main(p)
-                child.close()
                 self.procs.append(p)
                 self.conns.append(parent)
+                _start_without_main(p)
+                child.close()
+        except OSError as exc:  # e.g. the interpreter exited at once: the pipe broke
+            self.close()
+            raise WorkerError(f"cannot start a worker process with {exe}: {exc}") from None
         except BaseException:
             self.close()
             raise
@@ -165,12 +211,13 @@ class WorkerPool:
                 conn.send(None)
             except (OSError, ValueError):
                 pass
-        for p in self.procs:
+        started = [p for p in self.procs if p.pid is not None]
+        for p in started:
             p.join(timeout=0.5)
-        for p in self.procs:
+        for p in started:
             if p.is_alive():
                 p.terminate()
-        for p in self.procs:
+        for p in started:
             p.join(timeout=5)
             if p.is_alive():
                 p.kill()
@@ -199,17 +246,48 @@ class WorkerPool:
         origin = np.broadcast_to(np.asarray(origin, dtype=np.float64), (n, 3))
         size = self.tile_size(n)
         tiles = [(s, min(n, s + size)) for s in range(0, n, size)]
-        pending = list(range(len(tiles)))[::-1]
-        busy = {}  # worker index -> tile
+        tasks = [("trace", (origin[s:e], direction[s:e], poly[s:e], t[s:e])) for s, e in tiles]
+
+        def store(k, result):
+            s, e = tiles[k]
+            colour[s:e], signature[s:e] = result
+
+        self._run(tasks, store, stats, monitor, fraction, "ray trees")
+        return colour, signature
+
+    def primary(self, stats, monitor):
+        """primary.primary_visibility, its bands shared among the workers (k, k + K, ...)."""
+        cam = self.scene.camera
+        ids = np.full((cam.height, cam.width), -1, dtype=np.int64)
+        depth = np.full((cam.height, cam.width), np.inf)
+        K = self.workers
+        tasks = [("primary", (k, K)) for k in range(K)]
+
+        def store(k, result):
+            share_ids, share_depth = result
+            mine = share_ids >= 0  # a pixel is in one band, so in one share
+            ids[mine] = share_ids[mine]
+            depth[mine] = share_depth[mine]
+
+        self._run(tasks, store, stats, monitor, (0.0, 0.05), "primary rays")
+        return ids, depth
+
+    def _run(self, tasks, store, stats, monitor, fraction, phase):
+        """Hands the tasks to free workers until all are done; ``store(k, result)`` takes the
+        result of task k. Polls ``cancel`` and watches for dead workers all the while."""
+        pending = list(range(len(tasks)))[::-1]
+        busy = {}  # worker index -> task
         done = 0
         f0, f1 = fraction
         try:
-            while done < len(tiles):
+            while done < len(tasks):
                 for w in range(self.workers):
                     if w not in busy and pending:
                         k = pending.pop()
-                        s, e = tiles[k]
-                        self.conns[w].send((k, origin[s:e], direction[s:e], poly[s:e], t[s:e]))
+                        try:
+                            self.conns[w].send((k, *tasks[k]))
+                        except OSError:  # the worker is gone (it may have died starting)
+                            raise self._died(w) from None
                         busy[w] = k
                 if monitor is not None:
                     monitor.check()
@@ -226,19 +304,17 @@ class WorkerPool:
                             raise self._died(w) from None
                         if status != "ok":
                             raise WorkerError(f"worker process {w + 1} failed: {payload}")
-                        s, e = tiles[k]
-                        colour[s:e], signature[s:e] = payload[0], payload[1]
-                        _merge(stats, payload[2])
+                        store(k, payload[0])
+                        _merge(stats, payload[1])
                         del busy[w]
                         done += 1
                         if monitor is not None:
-                            monitor.progress(f0 + (f1 - f0) * done / len(tiles), "ray trees")
+                            monitor.progress(f0 + (f1 - f0) * done / len(tasks), phase)
                     elif proc.sentinel in ready:
                         raise self._died(w)
         except (RenderCancelled, WorkerError, KeyboardInterrupt, OSError):
             self.close()
             raise
-        return colour, signature
 
     def _died(self, w: int) -> WorkerError:
         p = self.procs[w]

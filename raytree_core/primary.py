@@ -24,11 +24,15 @@ from .rays import basis
 PAIR_BUDGET = 1 << 20  # (pixel, polygon) candidate pairs tested at once
 
 
-def primary_visibility(scene, stats=None, monitor=None):
+def primary_visibility(scene, stats=None, monitor=None, band_share=None):
     """Polygon seen at each pixel's centre and the distance to it.
 
     Returns (ids, t): int64 (H, W) internal polygon index (-1 where no polygon is seen) and
     float64 (H, W) distance along the pixel's unit ray.
+
+    ``band_share = (k, K)`` computes only the bands of screen lines numbered k, k + K, ... (the
+    other pixels stay -1): K worker processes (parallel.py) share the image this way. Every band
+    is computed alone, so the shares put together are the whole image's result, bit for bit.
     """
     cam, polys = scene.camera, scene.polygons
     H, W = cam.height, cam.width
@@ -51,6 +55,8 @@ def primary_visibility(scene, stats=None, monitor=None):
     np.add.at(per_row, r1[has] + 1, -cols[has])
     per_row = np.cumsum(per_row[:H])
     bands = _bands(per_row, PAIR_BUDGET)
+    if band_share is not None:
+        bands = bands[band_share[0] :: band_share[1]]
     front, screen = cam.screen_vertices(polys)
     mag = polys.magnitude * np.sqrt(3)
     eye_norm = float(np.linalg.norm(cam.eye))

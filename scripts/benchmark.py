@@ -148,7 +148,7 @@ def bench_scenes(quick):
 def bench_threshold(quick):
     rows = []
     size = (64, 48) if quick else (128, 96)
-    for n in (16, 32, 64, 128, 256, 512):
+    for n in (16, 32, 48, 64, 96, 128, 256, 512):
         scene = load_scene(terrain_scene(n, *size))
         brute = timed(scene, "C", octree_min_polygons=NEVER)
         tree = timed(scene, "C", octree_min_polygons=0)
@@ -355,8 +355,9 @@ def markdown(res) -> str:
     lines.append("|---|---|---|---|---|")
     for k in ("brute_force", "octree"):
         v = il[k]
+        label = "octree (its traversal included)" if k == "octree" else "brute force"
         lines.append(
-            f"| {k} | {v['pairs']} | {v['seconds']} | {v['pairs_per_second']:.3g} | "
+            f"| {label} | {v['pairs']} | {v['seconds']} | {v['pairs_per_second']:.3g} | "
             f"{v['multiply_adds_per_test']} |"
         )
     lines.append(
@@ -396,8 +397,9 @@ def targets(res):
             f"100,000 polygons, {r['image']}, depth 2, two lights, C: {r['seconds']} s "
             f"(target < 60 s: {'met' if ok else 'NOT met'}){note}"
         )
+    quick = "" if full else " (quick run: small images, where the fixed costs weigh more)"
     g = res["scaling_growth"]["octree"]
-    out.append(f"time per ray 1k -> 100k with the octree grows {g:.2f}x (target <= 3x)")
+    out.append(f"time per ray 1k -> 100k with the octree grows {g:.2f}x (target <= 3x){quick}")
     paper = [r for r in res["scenes"] if r["scene"].startswith("paper_scene_")]
     for alg, limit in (("A", 30), ("C", 10)):
         rs = [r for r in paper if r["algorithm"] == alg]
@@ -409,7 +411,7 @@ def targets(res):
                 f"{worst['image']} (target < {limit} s at 1024x768){size}"
             )
     w = res["workers"]
-    out.append(f"2 workers vs 1: {w['speedup']}x (target >= 1.7x)")
+    out.append(f"2 workers vs 1: {w['speedup']}x (target >= 1.7x){quick}")
     m = res["memory"]
     if "peak_rss_mb" in m:
         out.append(f"{m['image']} render of 1,000 polygons: peak RSS {m['peak_rss_mb']:.0f} MB")

@@ -1,7 +1,7 @@
 """Render a .blend with the RayTree add-on, headless, with the core's command-line flags.
 
     blender -b scene.blend --python scripts/render_blend.py -- --algorithm B --mesh 4 \
-        --out out.png [--stats stats.json] [--aov-polygon ids.npy]
+        --out out.png [--workers 2] [--stats stats.json] [--aov-polygon ids.npy]
     python scripts/render_blend.py scene.blend --algorithm B --mesh 4 --out out.png   # bpy module
 
 The render goes through the RayTree render engine exactly as F12 does (Blender's render
@@ -38,6 +38,7 @@ def parse(argv):
     # Checked against the core's list once the add-on is imported (the core may have more).
     p.add_argument("--algorithm", "-a", default="A", help="A, B, B-adaptive (the core's names)")
     p.add_argument("--mesh", "-n", type=int, default=4, help="mesh size n of Algorithm B")
+    p.add_argument("--workers", "-j", type=int, default=1, help="worker processes (>= 1)")
     p.add_argument("--out", "-o", required=True, help="image: .png or .npy")
     p.add_argument("--stats", help="write the render's statistics as JSON")
     p.add_argument("--aov-polygon", help="write the polygon id seen at each pixel (.npy)")
@@ -84,6 +85,8 @@ def main():
         raise BadInput(f"{blend}: no such file")
     if not 2 <= args.mesh <= 64:  # the panel's Mesh Size range; n = 1 would be A's ray per pixel
         raise BadInput(f"--mesh: must be 2 to 64, got {args.mesh}")
+    if not 1 <= args.workers <= 64:  # the panel's Workers range
+        raise BadInput(f"--workers: must be 1 to 64, got {args.workers}")
     check_writable(args.out, "--out", (".png", ".npy"))
     if args.stats:
         check_writable(args.stats, "--stats", (".json",))
@@ -117,6 +120,7 @@ def main():
         scene.render.engine = "RAYTREE"
         scene.raytree.algorithm = {v: k for k, v in CORE_ALGORITHM.items()}[args.algorithm]
         scene.raytree.mesh = args.mesh
+        scene.raytree.workers = args.workers
         try:
             bpy.ops.render.render()
         except RuntimeError as exc:  # Blender 5 raises the engine's ERROR report; LAST has it

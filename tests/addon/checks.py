@@ -477,6 +477,20 @@ def check_f12_equals_core_render_of_exported_json(tmp):
         assert json.load(fh) == engine.LAST["scene"], "F12 rendered the scene that was exported"
 
 
+def check_f12_with_two_worker_processes_equals_one(tmp):
+    """Workers are plain Python processes started from inside Blender (whose sys.executable is
+    Blender itself, or a Python without numpy): the picture must not depend on their number."""
+    room()
+    scene = bpy.context.scene
+    scene.raytree.algorithm = "B"
+    one = _read_f12_pixels(tmp, "one.exr")
+    scene.raytree.workers = 2
+    two = _read_f12_pixels(tmp, "two.exr")
+    assert engine.LAST["result"].stats["workers"] == 2, engine.LAST["result"].stats.get("workers")
+    assert np.array_equal(one, two), float(np.abs(one - two).max())
+    assert one[..., :3].max() > 0.2, "a real picture"
+
+
 def check_render_operators_create_named_images():
     room()
     scene = bpy.context.scene

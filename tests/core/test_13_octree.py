@@ -79,9 +79,9 @@ def soup(n, seed, flat=False):
 
 
 def random_rays(polys, n, seed, segments=False, planes=(0.0, 0.0, 0.0)):
-    """Random rays through the scene's box; a quarter along the axes, half of those lying in
-    the planes x = planes[0] or y = planes[1] (pass the root cell's middle: the planes where
-    eight cells meet), so that zero direction components and rays in a cell's face occur."""
+    """Random rays through the scene's box. Half of them run along an axis inside the plane
+    x = planes[0] (a quarter) or y = planes[1] (a quarter); pass the root cell's middle, where
+    the cells meet: zero direction components, and rays lying in a cell's face."""
     rng = np.random.default_rng(seed)
     lo, hi = polys.vertices.min(0) - 1, polys.vertices.max(0) + 1
     o = rng.uniform(lo, hi, (n, 3))

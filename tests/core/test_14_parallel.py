@@ -6,13 +6,16 @@ import multiprocessing as mp
 import os
 import subprocess
 import sys
+import types
 
 import numpy as np
 import pytest
+from scenekit import material, point_light, quad, scene
 
 from raytree_core import RenderCancelled, load_scene, render
 from raytree_core.intersect import BruteForce
 from raytree_core.parallel import WorkerError, WorkerPool, python_executable
+from raytree_core.primary import PAIR_BUDGET
 from raytree_core.stats import RenderStats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -40,6 +43,35 @@ def test_01_two_workers_render_the_single_process_image_with_the_same_counts(nam
     assert two.stats["rays"] == one.stats["rays"]
     assert two.stats["culling"] == one.stats["culling"]
     assert two.stats.get("cells") == one.stats.get("cells")
+    assert two.stats["primary_candidate_tests"] == one.stats["primary_candidate_tests"]
+    assert mp.active_children() == []
+
+
+def test_02_the_workers_share_the_bands_of_primary_visibility_exactly():
+    # 40 stacked quads, each covering the whole 200x160 image: 40 x 32,000 pixel-polygon
+    # pairs, more than one band of primary.PAIR_BUDGET, so the workers each take some bands.
+    walls = [
+        quad(f"w{i}", [(-60, y, -60), (60, y, -60), (60, y, 60), (-60, y, 60)], mat=i % 2)
+        for i, y in enumerate(np.linspace(5, 9, 40))
+    ]
+    mats = [material(color=(0.9, 0.2, 0.2)), material(color=(0.2, 0.9, 0.2))]
+    spec = scene(
+        walls,
+        mats,
+        [point_light((0, 2, 0))],
+        eye=(0, 0, 0),
+        look_at=(0, 1, 0),
+        width=200,
+        height=160,
+        depth=1,
+    )
+    one = render(spec, "B", mesh=8)
+    two = render(spec, "B", mesh=8, workers=2)
+    assert one.stats["primary_candidate_tests"] == 40 * 200 * 160 > PAIR_BUDGET
+    np.testing.assert_array_equal(two.polygon_ids, one.polygon_ids)
+    assert (one.polygon_ids == 0).all()  # the nearest wall everywhere
+    np.testing.assert_array_equal(two.image, one.image)
+    assert two.stats["primary_candidate_tests"] == one.stats["primary_candidate_tests"]
     assert mp.active_children() == []
 
 
@@ -60,7 +92,7 @@ def _roots(scene):
     return cam.eye, d, np.zeros(len(d), dtype=np.int64), np.full(len(d), 5.0)
 
 
-def test_02_a_worker_that_dies_gives_a_clear_error_and_no_stray_process():
+def test_03_a_worker_that_dies_gives_a_clear_error_and_no_stray_process():
     scene = load_scene(sample("room_mirror.json"))
     pool = WorkerPool(scene, DiesInWorker(scene.polygons), 2)
     procs = list(pool.procs)
@@ -72,7 +104,7 @@ def test_02_a_worker_that_dies_gives_a_clear_error_and_no_stray_process():
     assert mp.active_children() == []
 
 
-def test_03_a_cancel_during_the_ray_trees_stops_every_worker():
+def test_04_a_cancel_during_the_ray_trees_stops_every_worker():
     spec = sample("room_mirror.json", 64, 48)
     phases = []
 
@@ -85,27 +117,41 @@ def test_03_a_cancel_during_the_ray_trees_stops_every_worker():
     assert mp.active_children() == []
 
 
-def test_04_workers_run_a_real_python_even_when_sys_executable_is_blender(monkeypatch):
-    monkeypatch.delenv("RAYTREE_PYTHON", raising=False)
-    monkeypatch.setattr(sys, "executable", "/opt/blender/blender")
-    exe = python_executable()
-    assert os.path.basename(exe).startswith("python")
+def _version_of(exe):
     out = subprocess.run(
         [exe, "-c", "import sys; print(sys.version_info[:2])"], capture_output=True, text=True
     )
-    assert out.stdout.strip() == str(tuple(sys.version_info[:2]))
+    return out.stdout.strip()
+
+
+def test_05_workers_run_a_real_python_even_when_sys_executable_is_blender(monkeypatch):
+    monkeypatch.delenv("RAYTREE_PYTHON", raising=False)
+    here = str(tuple(sys.version_info[:2]))
+    # Blender's official builds: sys.executable is the Blender program itself
+    monkeypatch.setattr(sys, "executable", "/opt/blender/blender")
+    exe = python_executable()
+    assert os.path.basename(exe).startswith("python")
+    assert _version_of(exe) == here
+    # Debian's Blender: sys.executable is some python3.X from the PATH (here a stand-in that
+    # is not this installation's); the Python of sys.base_prefix must win
+    fake_bpy = types.SimpleNamespace(app=types.SimpleNamespace(binary_path="/usr/bin/blender"))
+    monkeypatch.setitem(sys.modules, "bpy", fake_bpy)
+    monkeypatch.setattr(sys, "executable", "/elsewhere/shims/python3.11")
+    exe = python_executable()
+    assert os.path.dirname(exe) in (os.path.join(sys.base_prefix, "bin"), sys.base_prefix)
+    assert _version_of(exe) == here
     monkeypatch.setenv("RAYTREE_PYTHON", "/nonexistent/python")
     with pytest.raises(WorkerError, match="RAYTREE_PYTHON"):
         python_executable()
 
 
-def test_05_bad_worker_counts_are_refused():
+def test_06_bad_worker_counts_are_refused():
     for bad in (0, -1, 1.5, True):
         with pytest.raises(ValueError, match="workers"):
             render(sample("room_mirror.json", 8, 6), "A", workers=bad)
 
 
-def test_06_cli_workers(tmp_path):
+def test_07_cli_workers(tmp_path):
     spec = sample("instances.json", 40, 30)
     path = tmp_path / "s.json"
     path.write_text(json.dumps(spec))
@@ -123,3 +169,10 @@ def test_06_cli_workers(tmp_path):
     assert bad.returncode == 2
     assert bad.stderr.count("\n") == 1 and "--workers" in bad.stderr
     assert not (tmp_path / "x.npy").exists()
+
+
+def test_08_an_interpreter_that_cannot_run_a_worker_gives_a_clear_error(monkeypatch):
+    monkeypatch.setenv("RAYTREE_PYTHON", "/bin/false")  # exits at once, status 1
+    with pytest.raises(WorkerError, match=r"worker process"):
+        render(sample("room_mirror.json", 16, 12), "A", workers=2)
+    assert mp.active_children() == []
