@@ -172,15 +172,16 @@ def render_b(
         split = ok & big & disagree
         if not split.any():
             break
-        cells, pix_cell = _split(cells, pix_cell, split, rows, cols, exact)
+        cells, pix_cell = _split(cells, pix_cell, split, rows, cols, exact, H, W)
         level += 1
     stats.count("cells", len(cells))
     # Blend every pixel from its cell's corners.
     cp, y0, y1, x0, x1 = cells[pix_cell].T
     u = np.where(x1 > x0, (cols - x0) / np.maximum(x1 - x0, 1), 0.0)
     w = np.where(y1 > y0, (rows - y0) / np.maximum(y1 - y0, 1), 0.0)
-    corner_pix = [y0 * W + x0, y0 * W + x1, y1 * W + x0, y1 * W + x1]
-    c = [corners.lookup(cp, q)[0] for q in corner_pix]
+    # The corner colours of the final cells were looked up by the loop's last pass (``col``):
+    # each pixel takes its own cell's four, without a search per pixel.
+    c = col[:, pix_cell]
     image[pix] = blend(c[0], c[1], c[2], c[3], u, w)
     if exact.any():
         ex = pix[exact]
@@ -191,7 +192,7 @@ def render_b(
     return image.reshape(H, W, 3), ids
 
 
-def _split(cells, pix_cell, split, rows, cols, exact):
+def _split(cells, pix_cell, split, rows, cols, exact, H, W):
     """Splits the marked cells in four at their middle line and column (a side of at most two
     pixels is not split: all its pixels are corners already)."""
     cp, y0, y1, x0, x1 = cells.T
@@ -214,7 +215,11 @@ def _split(cells, pix_cell, split, rows, cols, exact):
             np.stack([cp[c], ny0, ny1, nx0, nx1], axis=1),
         ]
     )
-    uniq, inv = np.unique(all_cells, axis=0, return_inverse=True)
+    # The cells of one polygon never overlap, so a cell is named by its polygon and top-left
+    # pixel: one int64 key (a row-wise unique over the 5 columns sorts far more slowly).
+    key = (all_cells[:, 0] * H + all_cells[:, 1]) * W + all_cells[:, 3]
+    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    uniq = all_cells[first]
     inv = inv.ravel()
     new_pix_cell = np.empty_like(pix_cell)
     new_pix_cell[np.nonzero(keep)[0]] = inv[: len(kc)]

@@ -45,7 +45,8 @@ def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
     recs_all = [r for r in results["records"] if r["algorithm"] != "A"]
     positive = [r["errors"][metric] for r in recs_all if r["errors"][metric] > 0]
     floor = min(positive) / 10 if positive else 1e-6
-    for alg, style in (("B", "o-"), ("B-adaptive", "s--")):
+    # B's labels above its points, B-adaptive's below, so that equal points stay readable.
+    for alg, style, offset in (("B", "o-", (4, 4)), ("B-adaptive", "s--", (4, -11))):
         recs = [r for r in recs_all if r["algorithm"] == alg]
         if not recs:
             continue
@@ -58,7 +59,7 @@ def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
                 f"n={r['mesh']}" + (" (exact)" if exact else ""),
                 (x, y),
                 textcoords="offset points",
-                xytext=(4, 4),
+                xytext=offset,
                 fontsize=8,
             )
     ax.axhline(floor, color="grey", ls=":", lw=1)

@@ -23,7 +23,9 @@ import pytest
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCRIPT = os.path.join(REPO, "scripts", "paper_tables.py")
 SCENES_DIR = os.path.join(REPO, "blend_samples")
-SEED_CSV = os.path.join(REPO, "..", "shared", "seed", "paper-tables.csv")
+# The paper's Table 3 as transcribed in the project's seed material, copied beside this test so
+# that the check runs on any clone (tests/paper/data/README.md says where it comes from).
+SEED_CSV = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data", "paper-tables.csv")
 SCALE = 0.1  # 102 x 77: the whole run takes a second or two
 N = 4
 
@@ -123,7 +125,6 @@ def test_scenes_7_and_8_differ_from_4_only_in_lights_and_depth():
     assert s7["lights"] == s8["lights"] and s7["max_depth"] + 1 == s8["max_depth"]
 
 
-@pytest.mark.skipif(not os.path.isfile(SEED_CSV), reason="the paper's CSV is not beside the repo")
 def test_script_holds_the_papers_numbers():
     """The numbers the script prints as the paper's are those of the paper's CSV."""
     sys.path.insert(0, os.path.join(REPO, "scripts"))
