@@ -1,6 +1,6 @@
 """Screenshot of Blender's real interface with RayTree: Render properties, after a RayTree render.
 
-    xvfb-run -a -s "-screen 0 1600x900x24" blender --factory-startup \
+    xvfb-run -a -s "-screen 0 1600x1200x24" blender --factory-startup \
         --python scripts/screenshot_ui.py -- [--blend blend_samples/room_mirror.blend] \
         [--out docs/img/render_panel.png]
 

@@ -230,7 +230,7 @@ def test_real_interface_under_xvfb(blender_cli, tmp_path):
             "xvfb-run",
             "-a",
             "-s",
-            "-screen 0 1600x900x24",
+            "-screen 0 1600x1200x24",
             blender_cli,
             "--factory-startup",
             "--python",
@@ -250,4 +250,4 @@ def test_real_interface_under_xvfb(blender_cli, tmp_path):
     assert "screenshot_ui: RayTree A:" in text and " rays, " in text, text[-3000:]
     head = shot.read_bytes()[:24]
     assert head[:8] == b"\x89PNG\r\n\x1a\n"
-    assert int.from_bytes(head[16:20], "big") == 1600 and int.from_bytes(head[20:24], "big") == 900
+    assert int.from_bytes(head[16:20], "big") == 1600 and int.from_bytes(head[20:24], "big") == 1200
