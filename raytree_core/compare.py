@@ -44,14 +44,27 @@ def heat_map(diff: np.ndarray, scale: float) -> np.ndarray:
     return np.round(np.stack([r, g, b], axis=-1) * 255).astype(np.uint8)
 
 
-def table1_pixels(ids: np.ndarray, n: int, count: int = 8) -> list[tuple[int, int]]:
+def table1_pixels(scene, face_ids: np.ndarray, n: int, count: int = 8) -> list[tuple[int, int]]:
     """Pixels as the paper's Table 1 seems to take them: inside a polygon, away from its edges,
-    and (for n > 1) interpolated by B rather than traced, spread evenly over the image."""
-    H, W = ids.shape
-    ok = (ids >= 0) & ~silhouette_band(ids, width=2)
+    and (for n > 2) strictly inside one of B's cells, so interpolated by B rather than traced;
+    spread evenly over the image. B's cells start at each polygon's envelope (algorithm_b.py),
+    so the cell of a pixel follows from the polygon seen there."""
+    H, W = face_ids.shape
+    ok = (face_ids >= 0) & ~silhouette_band(face_ids, width=2)
     rows, cols = np.mgrid[0:H, 0:W]
-    if n > 1:
-        ok &= (rows % n != 0) & (cols % n != 0)
+    polys = scene.polygons
+    if n > 2 and len(polys):
+        internal = np.full(int(max(polys.face_id.max(), face_ids.max())) + 1, -1)
+        internal[polys.face_id] = np.arange(len(polys))
+        p = internal[np.maximum(face_ids, 0)]
+        ok &= p >= 0
+        p = np.maximum(p, 0)
+        r0, r1, c0, c1 = scene.camera.envelopes(polys)
+        y0 = r0[p] + (rows - r0[p]) // n * n
+        x0 = c0[p] + (cols - c0[p]) // n * n
+        y1 = np.minimum(y0 + n - 1, r1[p])
+        x1 = np.minimum(x0 + n - 1, c1[p])
+        ok &= (rows > y0) & (rows < y1) & (cols > x0) & (cols < x1)
     flat = np.flatnonzero(ok)
     if len(flat) == 0:
         return []
@@ -105,7 +118,7 @@ def compare_mesh_sizes(
     table1 = []
     if t1_mesh is not None:
         b_img = images[("B", t1_mesh)]
-        for r, c in table1_pixels(ref.polygon_ids, t1_mesh):
+        for r, c in table1_pixels(scene, ref.polygon_ids, t1_mesh):
             a_val = float(ref.image[r, c].mean())
             b_val = float(b_img[r, c].mean())
             pct = abs(a_val - b_val) / a_val * 100 if a_val > 0 else 0.0

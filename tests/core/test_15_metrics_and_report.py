@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from scenekit import material, point_light, quad, scene
 
-from raytree_core.compare import compare_mesh_sizes, heat_map
+from raytree_core import load_scene
+from raytree_core.compare import compare_mesh_sizes, heat_map, table1_pixels
 from raytree_core.metrics import image_errors, silhouette_band
 
 
@@ -133,3 +134,16 @@ def test_07_script_refuses_bad_sizes_with_one_line(tmp_path):
         )
         assert p.returncode == 2
         assert len(p.stderr.strip().splitlines()) == 1 and "--sizes" in p.stderr
+
+
+def test_08_table1_takes_pixels_that_b_interpolates():
+    # One wall over the whole 48 x 32 image: B's 4 x 4 cells start at pixel (0, 0), so the
+    # pixels strictly inside a cell are those with row and column = 1 or 2 (mod 4).
+    wall = quad("wall", [(-50, 5, -50), (50, 5, -50), (50, 5, 50), (-50, 5, 50)])
+    spec = scene([wall], [material()], eye=(0, 0, 0), look_at=(0, 1, 0), width=48, height=32)
+    s = load_scene(spec)
+    ids = np.zeros((32, 48), dtype=np.int32)
+    picked = table1_pixels(s, ids, 4)
+    assert len(picked) == 8
+    for r, c in picked:
+        assert r % 4 in (1, 2) and c % 4 in (1, 2), (r, c)
