@@ -18,9 +18,12 @@ from .render import ALGORITHMS, render
 from .scene import load_scene
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, not a usage block
-        self.exit(2, f"{self.prog}: error: {message}\n")
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with bad arguments reported in one line (what and why) and exit status 2,
+    rather than a usage block; shared by the scripts in scripts/."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
 
 
 def _progress_printer(stream, delay: float = 2.0, every: float = 1.0):
@@ -51,7 +54,9 @@ def _check_writable(path: str, what: str, extensions=None) -> str | None:
 
 
 def main(argv=None) -> int:
-    parser = _Parser(prog="raytree", description="RayTree: da Cunha & Freitas (1987) ray tracer")
+    parser = OneLineParser(
+        prog="raytree", description="RayTree: da Cunha & Freitas (1987) ray tracer"
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     r = sub.add_parser("render", help="render a scene JSON file")
     r.add_argument("scene", help="scene file (raytree-scene JSON)")

@@ -300,7 +300,7 @@ class WorkerPool:
                     if conn in ready or (proc.sentinel in ready and conn.poll()):
                         try:
                             k, status, payload = conn.recv()
-                        except EOFError:
+                        except (EOFError, OSError):  # closed, or reset by a dying worker
                             raise self._died(w) from None
                         if status != "ok":
                             raise WorkerError(f"worker process {w + 1} failed: {payload}")

@@ -26,7 +26,6 @@ for checking the script, the full run's are the ones to quote.
 
 from __future__ import annotations
 
-import argparse
 import glob
 import json
 import os
@@ -41,6 +40,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from raytree_core import load_scene, render  # noqa: E402
+from raytree_core.cli import OneLineParser  # noqa: E402
 from raytree_core.culling import CullingCounters  # noqa: E402
 from raytree_core.intersect import BruteForce  # noqa: E402
 from raytree_core.octree import MIN_POLYGONS, Octree  # noqa: E402
@@ -419,7 +419,7 @@ def targets(res):
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = OneLineParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small images: a check in ~2 minutes")
     ap.add_argument("--out", default=".", help="folder for benchmark.json/.md and scaling.png")
     args = ap.parse_args(argv)

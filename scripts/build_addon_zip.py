@@ -11,7 +11,6 @@ manifest. The zip is written to a temporary name and renamed: never a half-writt
 
 from __future__ import annotations
 
-import argparse
 import os
 import re
 import sys
@@ -60,7 +59,11 @@ def build(out):
 
 
 def main(argv=None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    from raytree_core.cli import OneLineParser
+
+    p = OneLineParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", default=os.path.join(REPO, "dist", f"{PACKAGE}-{version()}.zip"))
     args = p.parse_args(argv)
     try:

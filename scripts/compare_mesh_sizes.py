@@ -9,13 +9,13 @@ DIR/error_vs_time.png (matplotlib) and a difference heat map per render.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from raytree_core import SceneError, load_scene  # noqa: E402
+from raytree_core.cli import OneLineParser  # noqa: E402
 from raytree_core.compare import DEFAULT_SIZES, compare_mesh_sizes  # noqa: E402
 
 
@@ -85,7 +85,7 @@ def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description="error against run time of B's mesh sizes")
+    p = OneLineParser(description="error against run time of B's mesh sizes")
     p.add_argument("scene")
     p.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)))
     p.add_argument("--out", default="out/mesh_sizes")

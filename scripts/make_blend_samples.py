@@ -25,6 +25,7 @@ import bpy
 from mathutils import Vector
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PROG = "scripts/make_blend_samples.py"
 if REPO not in sys.path:
     sys.path.insert(0, REPO)
 
@@ -222,9 +223,26 @@ def instances():
 SAMPLES = {f.__name__: f for f in (room_mirror, area_lamp, ngons_subsurf, instances)}
 
 
+def fail(message):
+    print(f"make_blend_samples: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def main():
     argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else []
+    if len(argv) > 1 or any(a.startswith("-") for a in argv):
+        fail(f"unexpected arguments {' '.join(argv)} (usage: ... --python {PROG} [-- OUT_DIR])")
     out_dir = os.path.abspath(argv[0] if argv else os.path.join(REPO, "blend_samples"))
+    if not os.path.isdir(out_dir):
+        fail(f"{out_dir}: no such folder")
+    # The committed samples must open in both tested versions: a file saved by 4.x or 5.x does
+    # not open in Blender 3.4.
+    if out_dir == os.path.join(REPO, "blend_samples") and bpy.app.version >= (4, 0, 0):
+        fail(
+            f"Blender {bpy.app.version_string} would write blend_samples/ in a format Blender 3.4 "
+            "cannot open: run it with Debian's Blender 3.4 (blender -b --factory-startup "
+            "--python scripts/make_blend_samples.py), or give another OUT_DIR"
+        )
     import addon
 
     addon.register()

@@ -21,9 +21,15 @@ DEFAULT_OUT = os.path.join(REPO, "blend_samples", "cycles_reference.blend")
 WIDTH, HEIGHT = 160, 120
 
 
+def fail(message):
+    print(f"make_cycles_scene: error: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def out_path() -> str:
     args = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
-    args = [a for a in args if a.endswith(".blend")]
+    if len(args) > 1 or any(not a.endswith(".blend") for a in args):
+        fail(f"unexpected arguments {' '.join(args)} (usage: [OUT.blend])")
     return os.path.abspath(args[0]) if args else DEFAULT_OUT
 
 
@@ -159,10 +165,17 @@ def build(bpy):
 
 
 def main() -> int:
+    path = out_path()  # arguments checked before anything is built
     import bpy
 
+    # The committed reference must open in both tested versions: a file saved by 4.x or 5.x
+    # does not open in Blender 3.4.
+    if path == DEFAULT_OUT and bpy.app.version >= (4, 0, 0):
+        fail(
+            f"Blender {bpy.app.version_string} would write {DEFAULT_OUT} in a format Blender 3.4 "
+            "cannot open: run it with Debian's Blender 3.4, or give another OUT.blend"
+        )
     build(bpy)
-    path = out_path()
     os.makedirs(os.path.dirname(path), exist_ok=True)
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
     print(f"make_cycles_scene: wrote {path} (Blender {bpy.app.version_string})")

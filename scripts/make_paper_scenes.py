@@ -775,7 +775,9 @@ def write_json(scene: dict, path: str) -> None:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(
+    from raytree_core.cli import OneLineParser
+
+    p = OneLineParser(
         description="Build the eight scenes of the paper's Table 3 (JSON and .blend)."
     )
     p.add_argument("--out", default=DEFAULT_OUT, help="output folder (default blend_samples/)")

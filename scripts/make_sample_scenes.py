@@ -8,10 +8,10 @@ sheet, a box and a hexagonal prism (n-gon caps), under a point lamp and a spot l
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
+import sys
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 OUT = os.path.join(HERE, "..", "blend_samples")
@@ -158,7 +158,12 @@ def room(width=320, height=240):
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    if repo not in sys.path:
+        sys.path.insert(0, repo)
+    from raytree_core.cli import OneLineParser
+
+    p = OneLineParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=OUT)
     args = p.parse_args(argv)
     os.makedirs(args.out, exist_ok=True)

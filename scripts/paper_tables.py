@@ -21,7 +21,6 @@ paper's Burroughs A10F. What matches the paper and what does not: docs/paper-tab
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
@@ -34,6 +33,7 @@ if REPO not in sys.path:
 import numpy as np  # noqa: E402
 
 from raytree_core import SceneError, load_scene, render  # noqa: E402
+from raytree_core.cli import OneLineParser  # noqa: E402
 from raytree_core.imageio import write_image  # noqa: E402
 
 DEFAULT_SCENES_DIR = os.path.join(REPO, "blend_samples")
@@ -513,7 +513,7 @@ def parse_scenes(text: str) -> list[int]:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(
+    p = OneLineParser(
         description="Render the paper's eight scenes with A and B and print Tables 1-3 beside "
         "the paper's numbers."
     )
