@@ -99,9 +99,12 @@ def crossing_inside(x: np.ndarray, y: np.ndarray) -> np.ndarray:
     # direction (by the neighbour that shares it) gives exactly the opposite numbers: watertight.
     # The numerator's sign is taken exactly (cross_sign): rounded, it is wrong for points within
     # a few ulps of an edge, and the point would fall on the wrong side of its own polygon.
-    e = cross_sign(x, y2, y, x2)
-    right = np.where(y2 > y, e > 0, e < 0)
-    return (np.count_nonzero(crosses & right, axis=1) & 1).astype(bool)
+    # Only the edges that cross the line need the sign (two of a convex polygon's K).
+    xc, yc, x2c, y2c = x[crosses], y[crosses], x2[crosses], y2[crosses]
+    e = cross_sign(xc, y2c, yc, x2c)
+    right = np.zeros(crosses.shape, dtype=bool)
+    right[crosses] = np.where(y2c > yc, e > 0, e < 0)
+    return (np.count_nonzero(right, axis=1) & 1).astype(bool)
 
 
 _SPLITTER = 134217729.0  # 2^27 + 1, Veltkamp's split of a double into two 26-bit halves
