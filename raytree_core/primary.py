@@ -89,9 +89,15 @@ def primary_visibility(scene, stats=None, monitor=None, band_share=None):
             # d: containment, in screen space for polygons wholly in front of the eye, in ray
             # space for the few that cross the eye's plane (their projection is not defined).
             inside = np.zeros(n, dtype=bool)
-            flat = front[poly]
-            inside[flat] = test_d_inside_screen(polys, screen, poly[flat], row[flat], col[flat])
-            cross = np.nonzero(~flat)[0]
+            flat_mask = front[poly]
+            flat = np.nonzero(flat_mask)[0]
+            # Most pixels of a line lie well inside or well outside the polygon: decided by
+            # the line's crossings with its edges (_line_spans); the rest get test d, exact.
+            sure_in, unsure = _line_spans(polys, screen, poly[flat], row[flat], col[flat])
+            inside[flat[sure_in]] = True
+            u = flat[unsure]
+            inside[u] = test_d_inside_screen(polys, screen, poly[u], row[u], col[u])
+            cross = np.nonzero(~flat_mask)[0]
             if len(cross):
                 dc = cam.directions(row[cross], col[cross])
                 u, w = basis(dc)
@@ -112,6 +118,55 @@ def primary_visibility(scene, stats=None, monitor=None, band_share=None):
     if stats is not None:
         stats.count("primary_candidate_tests", tested)
     return ids.reshape(H, W), depth.reshape(H, W)
+
+
+def _line_spans(polys, screen, poly, row, col):
+    """Which (polygon, pixel) pairs test d would find inside, decided without it where that is
+    certain: (sure_in, unsure) masks.
+
+    Pairs come polygon by polygon, line by line. For each polygon and screen line, the edges
+    that cross the line through the pixel centres are found with test d's own half-open rule
+    (an end point exactly on the line counts above it), and where they meet the line. With no
+    crossing every pixel of the line is outside; with two, at xl <= xr, a pixel is inside
+    exactly when xl < col < xr, and test d (which counts the crossings to the right of the
+    pixel) gives the same answer wherever col is further than ``tol`` from both: a half pixel,
+    far beyond the rounding of the crossings, plus a relative term for huge coordinates. Pixels
+    within ``tol`` of a crossing, and lines crossed more than twice (concave polygons), are
+    left to test d, so the image is the one test d alone would give.
+    """
+    n = len(poly)
+    if n == 0:
+        return np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
+    H = int(row.max()) + 1
+    key = poly * H + row  # non-decreasing: pairs are made polygon by polygon, line by line
+    start = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
+    line_of = np.cumsum(np.concatenate([[0], (key[1:] != key[:-1]).astype(np.int64)]))
+    lp, lr = poly[start], row[start].astype(np.float64)
+    count = np.zeros(len(start), dtype=np.int64)
+    xl = np.full(len(start), np.inf)
+    xr = np.full(len(start), -np.inf)
+    tol = np.full(len(start), np.inf)
+    bucket = polys.bucket_of[lp]
+    for b in np.unique(bucket):
+        sel = np.nonzero(bucket == b)[0]
+        proj = screen[b][polys.slot[lp[sel]]]  # (m, K, 2) projected (row, col)
+        y, x = proj[..., 0], proj[..., 1]
+        y2, x2 = np.roll(y, -1, axis=1), np.roll(x, -1, axis=1)
+        r = lr[sel, None]
+        crosses = (y > r) != (y2 > r)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            xc = x + (r - y) * (x2 - x) / (y2 - y)
+        count[sel] = np.count_nonzero(crosses, axis=1)
+        xl[sel] = np.where(crosses, xc, np.inf).min(axis=1)
+        xr[sel] = np.where(crosses, xc, -np.inf).max(axis=1)
+        tol[sel] = 0.5 + 1e-9 * np.abs(x).max(axis=1)
+    c = col.astype(np.float64)
+    cnt, lo, hi, tl = count[line_of], xl[line_of], xr[line_of], tol[line_of]
+    two = cnt == 2
+    sure_in = two & (c > lo + tl) & (c < hi - tl)
+    sure_out = (cnt == 0) | (two & ((c < lo - tl) | (c > hi + tl)))
+    # NaN or inf anywhere (a coordinate out of range) leaves the pair to test d.
+    return sure_in, ~(sure_in | sure_out)
 
 
 def _merge(ids, depth, pix, poly, t, terr, rank):

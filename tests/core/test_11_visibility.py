@@ -5,7 +5,8 @@ import numpy as np
 from scenekit import material, scene
 
 from raytree_core import load_scene
-from raytree_core.primary import primary_visibility
+from raytree_core.culling import test_d_inside_screen
+from raytree_core.primary import _line_spans, primary_visibility
 
 
 def crossing_pair(visibility):
@@ -80,3 +81,49 @@ def test_02_paper_order_lets_the_nearer_centroid_win_everywhere():
     np.testing.assert_array_equal(ids.ravel()[in_b & ~in_a], 1)
     nearest, _ = primary_visibility(crossing_pair("nearest"))
     assert (ids != nearest).sum() > 20
+
+
+def test_03_line_spans_never_contradict_test_d(rng):
+    """The shortcut of primary visibility (primary._line_spans) decides a pixel only where test
+    d, exact, would decide it the same way; the rest it leaves to test d. Random triangles,
+    convex and concave (arrow-shaped) polygons, every pixel of their envelopes."""
+    meshes = []
+    for k in range(40):
+        c = rng.uniform(-2, 2, size=3) * [1, 0.3, 1]
+        n = int(rng.integers(3, 8))
+        ang = np.sort(rng.uniform(0, 2 * np.pi, n))
+        rad = rng.uniform(0.2, 1.2, n)
+        if k % 3 == 0:  # concave: every other vertex pulled towards the centre
+            rad[::2] *= 0.3
+        verts = [
+            c + [r * np.cos(a), 0.05 * r * np.sin(3 * a), r * np.sin(a)]
+            for r, a in zip(rad, ang, strict=True)
+        ]
+        meshes.append(
+            {
+                "name": f"p{k}",
+                "vertices": [list(v) for v in verts],
+                "faces": [list(range(n))],
+                "material": 0,
+            }
+        )
+    s = load_scene(
+        scene(meshes, [material()], eye=(0, -8, 0), look_at=(0, 0, 0), fov=50, width=64, height=48)
+    )
+    polys, cam = s.polygons, s.camera
+    front, screen = cam.screen_vertices(polys)
+    r0, r1, c0, c1 = cam.envelopes(polys)
+    poly, row, col = [], [], []
+    for p in np.nonzero(front & (r1 >= r0))[0]:
+        rr, cc = np.mgrid[r0[p] : r1[p] + 1, c0[p] : c1[p] + 1]
+        poly.append(np.full(rr.size, p))
+        row.append(rr.ravel())
+        col.append(cc.ravel())
+    poly, row, col = (np.concatenate(a) for a in (poly, row, col))
+    sure_in, unsure = _line_spans(polys, screen, poly, row, col)
+    exact = test_d_inside_screen(polys, screen, poly, row, col)
+    sure_out = ~sure_in & ~unsure
+    assert exact[sure_in].all()
+    assert not exact[sure_out].any()
+    # and it is a shortcut: most pairs are decided without test d
+    assert unsure.mean() < 0.5 and sure_in.sum() > 0.2 * exact.sum()
