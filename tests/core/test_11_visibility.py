@@ -4,8 +4,7 @@ interpenetrate, where the paper's order by distance is wrong."""
 import numpy as np
 from scenekit import material, scene
 
-from raytree_core import load_scene
-from raytree_core.culling import test_d_inside_screen
+from raytree_core import culling, load_scene
 from raytree_core.primary import _line_spans, primary_visibility
 
 
@@ -121,7 +120,7 @@ def test_03_line_spans_never_contradict_test_d(rng):
         col.append(cc.ravel())
     poly, row, col = (np.concatenate(a) for a in (poly, row, col))
     sure_in, unsure = _line_spans(polys, screen, poly, row, col)
-    exact = test_d_inside_screen(polys, screen, poly, row, col)
+    exact = culling.test_d_inside_screen(polys, screen, poly, row, col)
     sure_out = ~sure_in & ~unsure
     assert exact[sure_in].all()
     assert not exact[sure_out].any()
