@@ -8,9 +8,8 @@ missing.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 import threading
+from importlib import import_module
 
 import bpy
 from bpy.props import EnumProperty, IntProperty, StringProperty
@@ -50,21 +49,9 @@ def scene_json_text(data):
 
 
 def write_text_atomic(path, text):
-    """Write to a temporary file beside ``path`` and rename: never a half-written file."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".raytree-", suffix=".tmp", dir=folder)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        # mkstemp makes the file private (0600); give it the permissions open() would have.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write to a temporary file beside ``path`` and rename (the core's writer): never a
+    half-written file."""
+    import_module(core.__name__ + ".imageio").write_text(path, text)
 
 
 def _store_last(context, name, stats):

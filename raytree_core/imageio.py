@@ -86,6 +86,11 @@ def write_bytes(path, data: bytes) -> None:
     _atomic_write(path, lambda fh: fh.write(data))
 
 
+def write_text(path, text: str) -> None:
+    """UTF-8 text, through a temporary file and a rename: never a half-written file."""
+    write_bytes(path, text.encode("utf-8"))
+
+
 def write_array(path, array: np.ndarray) -> None:
     _atomic_write(path, lambda fh: np.save(fh, array))
 

@@ -756,22 +756,10 @@ def _scene_list(text: str) -> list[int]:
 
 
 def write_json(scene: dict, path: str) -> None:
-    """Through a temporary file beside ``path``: never a half-written scene."""
-    import tempfile
+    """Through a temporary file beside ``path`` (the core's writer): never a half-written scene."""
+    from raytree_core.imageio import write_text
 
-    fd, tmp = tempfile.mkstemp(prefix=".paper_scene-", dir=os.path.dirname(os.path.abspath(path)))
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            json.dump(scene, fh, indent=1)
-            fh.write("\n")
-        umask = os.umask(0)  # mkstemp's file is private (0600): the mode open() would give
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text(path, json.dumps(scene, indent=1) + "\n")
 
 
 def main(argv=None) -> int:

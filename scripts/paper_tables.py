@@ -24,7 +24,6 @@ from __future__ import annotations
 import json
 import os
 import sys
-import tempfile
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 if REPO not in sys.path:
@@ -34,7 +33,7 @@ import numpy as np  # noqa: E402
 
 from raytree_core import SceneError, load_scene, render  # noqa: E402
 from raytree_core.cli import OneLineParser  # noqa: E402
-from raytree_core.imageio import write_image  # noqa: E402
+from raytree_core.imageio import write_array, write_image, write_text  # noqa: E402
 
 DEFAULT_SCENES_DIR = os.path.join(REPO, "blend_samples")
 DEFAULT_OUT = os.path.join(REPO, "out", "paper_tables")
@@ -330,11 +329,7 @@ def build_report(
         report["scenes"][str(k)] = {"paper": paper_row(k), "measured": rows[k]}
         write_image(os.path.join(out, f"scene_{k}_A.png"), runs["A"].image)
         write_image(os.path.join(out, f"scene_{k}_B.png"), runs["B"].image)
-        _atomic(
-            os.path.join(out, f"scene_{k}_polygon_ids.npy"),
-            lambda fh, ids=runs["A"].polygon_ids: np.save(fh, ids),
-            binary=True,
-        )
+        write_array(os.path.join(out, f"scene_{k}_polygon_ids.npy"), runs["A"].polygon_ids)
         if k == TABLE2_SCENE:
             report["table2"] = table2(rows[k])
         if k == table1_scene:
@@ -476,26 +471,6 @@ def to_markdown(report: dict) -> str:
 # ---------------------------------------------------------------- command line
 
 
-def _atomic(path: str, write, binary: bool = False) -> None:
-    """Writes through a temporary file in the same folder: never a half-written file."""
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".paper_tables-", dir=folder)
-    try:
-        with os.fdopen(
-            fd, "wb" if binary else "w", **({} if binary else {"encoding": "utf-8"})
-        ) as fh:
-            write(fh)
-        # mkstemp makes the file private (0600); give it the mode a plain open() would.
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-
-
 def parse_scenes(text: str) -> list[int]:
     if not text:
         return list(TABLE3)
@@ -551,10 +526,8 @@ def main(argv=None) -> int:
             args.scale, scenes, args.table1_scene, args.scenes_dir, args.out, args.repeat
         )
         md = to_markdown(report)
-        _atomic(
-            os.path.join(args.out, "paper_tables.json"), lambda fh: json.dump(report, fh, indent=1)
-        )
-        _atomic(os.path.join(args.out, "paper_tables.md"), lambda fh: fh.write(md))
+        write_text(os.path.join(args.out, "paper_tables.json"), json.dumps(report, indent=1))
+        write_text(os.path.join(args.out, "paper_tables.md"), md)
         sys.stdout.write(md)
         return 0
     except (UsageError, SceneError) as exc:
