@@ -51,6 +51,7 @@ import numpy as np
 from .intersect import BruteForce
 from .rays import Rays, reflect, refract
 from .raytree import REFLECTED, ROOT, TRANSMITTED, Level, _mix, hit_points
+from .shading import light_through
 
 FOUR_PI = 4.0 * np.pi
 
@@ -118,11 +119,7 @@ def local_radiance(scene, hits, stats, search):
         idx, intensity = idx[keep], intensity[keep]
         if len(idx) == 0:
             continue
-        shadow_rays = Rays.make(
-            P[idx], L[idx], tmax=dist[idx], origin_error=hits.point_error[idx], skip=hits.poly[idx]
-        )
-        stats.rays["shadow"] += len(idx)
-        S = search.transmittance(shadow_rays, shadow_t, stats.culling)
+        S = light_through(hits, idx, L, dist, search, shadow_t, stats)
         lit_bits[idx] |= np.where(S > 0, 1 << min(li, 62), 0)
         # E = I cos(theta) / r^2 (inverse square), L_o = albedo / pi * E
         E = intensity * (S * n_dot_l[idx] / (dist[idx] * dist[idx]))[:, None]

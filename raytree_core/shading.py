@@ -25,6 +25,22 @@ def phong(color, kd, ks, shininess, n_dot_l, r_dot_v, light):
     return light * (diffuse + specular)
 
 
+def light_through(hits, idx, L, dist, search, transmissivity, stats):
+    """The shadow rays: the share of a light that reaches the hit points ``idx`` along the unit
+    directions ``L`` over the distances ``dist``, the product of the transmissivity of every
+    polygon the segment crosses (0 behind an opaque one). A ray leaving a polygon never meets
+    that polygon again: it is skipped by index, not by an offset along the ray."""
+    shadow_rays = Rays.make(
+        hits.point[idx],
+        L[idx],
+        tmax=dist[idx],
+        origin_error=hits.point_error[idx],
+        skip=hits.poly[idx],
+    )
+    stats.rays["shadow"] += len(idx)
+    return search.transmittance(shadow_rays, transmissivity, stats.culling)
+
+
 def local_colour(scene, hits, stats, search):
     """Local colour of each hit and, per light, whether the light reached it (for adaptive B).
 
@@ -55,11 +71,7 @@ def local_colour(scene, hits, stats, search):
             beam = np.ones(len(idx))
         if len(idx) == 0:
             continue
-        shadow_rays = Rays.make(
-            P[idx], L[idx], tmax=dist[idx], origin_error=hits.point_error[idx], skip=hits.poly[idx]
-        )
-        stats.rays["shadow"] += len(idx)
-        S = search.transmittance(shadow_rays, kt_poly, stats.culling)
+        S = light_through(hits, idx, L, dist, search, kt_poly, stats)
         lit_bits[idx] |= np.where(S > 0, 1 << min(li, 62), 0)
         nl = n_dot_l[idx]
         R = 2 * nl[:, None] * N[idx] - L[idx]

@@ -9,7 +9,7 @@ at depth 1) and I_1 the image at scale 1.
 
 import numpy as np
 import pytest
-from conftest import (
+from stabkit import (
     ALGORITHMS,
     assert_finite,
     material,

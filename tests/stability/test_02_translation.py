@@ -9,7 +9,7 @@ floor point seen, the segment to the light against the box, the paper's Phong).
 
 import numpy as np
 import pytest
-from conftest import (
+from stabkit import (
     ALGORITHMS,
     assert_finite,
     box,

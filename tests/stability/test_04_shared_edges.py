@@ -10,7 +10,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import ALGORITHMS, material, mesh, render, scene
+from stabkit import ALGORITHMS, material, mesh, render, scene
 
 from raytree_core.culling import CullingCounters
 from raytree_core.intersect import BruteForce

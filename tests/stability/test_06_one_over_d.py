@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import (
+from stabkit import (
     ALGORITHMS,
     assert_finite,
     box,

@@ -9,7 +9,7 @@ first polygon's, for primary and for reflected rays, at the origin and far from 
 
 import numpy as np
 import pytest
-from conftest import (
+from stabkit import (
     ALGORITHMS,
     assert_finite,
     material,

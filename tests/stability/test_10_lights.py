@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import (
+from stabkit import (
     ALGORITHMS,
     assert_blend_of_a,
     assert_finite,

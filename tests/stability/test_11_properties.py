@@ -9,9 +9,9 @@ time. The references are written here in fractions.Fraction, independently of th
 from fractions import Fraction as F
 
 import numpy as np
-from conftest import exact_even_odd
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from stabkit import exact_even_odd
 
 from raytree_core.culling import CullingCounters, cross_sign, crossing_inside
 from raytree_core.intersect import candidate_hits

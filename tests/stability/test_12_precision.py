@@ -3,7 +3,7 @@ one precision (docs/stability.md). The image is handed out as float32, and value
 float32's range are counted (test_10_lights.test_09)."""
 
 import numpy as np
-from conftest import material, mesh, point_light, quad, render, scene
+from stabkit import material, mesh, point_light, quad, render, scene
 
 import raytree_core
 from raytree_core.rays import Rays
