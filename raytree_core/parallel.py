@@ -180,8 +180,9 @@ class WorkerPool:
         self.workers = int(workers)
         ctx = mp.get_context("spawn")
         exe = python_executable()
-        if exe != sys.executable:
-            ctx.set_executable(exe)
+        # Always set: the executable is a global of multiprocessing.spawn, so a choice made for
+        # an earlier pool (another RAYTREE_PYTHON) would otherwise stay.
+        ctx.set_executable(exe)
         self.procs, self.conns = [], []
         try:
             for _ in range(self.workers):

@@ -176,3 +176,10 @@ def test_08_an_interpreter_that_cannot_run_a_worker_gives_a_clear_error(monkeypa
     with pytest.raises(WorkerError, match=r"worker process"):
         render(sample("room_mirror.json", 16, 12), "A", workers=2)
     assert mp.active_children() == []
+
+    # The choice does not stick: multiprocessing keeps the executable in a global, and the
+    # next render, without RAYTREE_PYTHON, must start real workers again.
+    monkeypatch.delenv("RAYTREE_PYTHON")
+    scene = sample("room_mirror.json", 16, 12)
+    two = render(scene, "A", workers=2)
+    assert np.array_equal(two.image, render(scene, "A").image)
