@@ -36,8 +36,10 @@ def _timed(scene, algorithm, mesh, repeats):
 
 
 def heat_map(diff: np.ndarray, scale: float) -> np.ndarray:
-    """|difference| (H, W) as an 8-bit RGB heat map: black (0) to red, yellow, white (scale)."""
-    x = np.clip(diff / scale if scale > 0 else np.zeros_like(diff), 0, 1)
+    """|difference| (H, W) as an 8-bit RGB heat map: black (0) to red, yellow, white (scale),
+    on a square-root scale, so that differences a hundredth of the largest still show (at a
+    tenth of the way to white) next to the few large ones at silhouettes."""
+    x = np.sqrt(np.clip(diff / scale if scale > 0 else np.zeros_like(diff), 0, 1))
     r = np.clip(3 * x, 0, 1)
     g = np.clip(3 * x - 1, 0, 1)
     b = np.clip(3 * x - 2, 0, 1)

@@ -66,12 +66,12 @@ def test_04_silhouette_band_of_a_vertical_edge():
 
 
 def test_05_heat_map_runs_black_to_white():
-    hm = heat_map(np.array([[0.0, 0.5, 1.0, 2.0]]), 1.0)
+    hm = heat_map(np.array([[0.0, 0.25, 1.0, 2.0]]), 1.0)
     assert hm[0, 0].tolist() == [0, 0, 0]
     assert hm[0, 2].tolist() == [255, 255, 255]
     assert hm[0, 3].tolist() == [255, 255, 255]  # clipped at the scale
     r, g, b = hm[0, 1].tolist()
-    assert r == 255 and 0 < g < 255 and b == 0  # half-way: red to yellow
+    assert r == 255 and 0 < g < 255 and b == 0  # sqrt(1/4): half-way, red to yellow
 
 
 def _lit_floor(width=32, height=24):
