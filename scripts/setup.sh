@@ -16,8 +16,15 @@ fi
 stamp=.venv/.raytree-installed
 if [ ! -f "$stamp" ] || [ pyproject.toml -nt "$stamp" ]; then
   .venv/bin/python -m pip install -q --upgrade pip
-  # compat mode: a plain .pth with the repo root, robust to packages added after install
-  .venv/bin/python -m pip install -q -e ".[dev]" --config-settings editable_mode=compat
+  # compat mode: a plain .pth with the repo root, robust to packages added after install.
+  # setuptools warns that the mode is transitional on every install: the log keeps it, and is
+  # shown only if the install fails.
+  if ! .venv/bin/python -m pip install -q -e ".[dev]" --config-settings editable_mode=compat \
+      > .venv/pip-install.log 2>&1; then
+    cat .venv/pip-install.log >&2
+    echo "setup: pip install failed (log: .venv/pip-install.log)" >&2
+    exit 1
+  fi
   touch "$stamp"
 fi
 
