@@ -225,8 +225,13 @@ def bench_inner_loop(quick):
 def bench_workers(quick):
     size = (320, 240) if quick else (640, 480)
     scene = load_scene(terrain_scene(10000, *size))
-    one = timed(scene, "C", workers=1)
-    two = timed(scene, "C", workers=2)
+    # A ratio of two 10 s runs moves by 10-20% with the machine's other work: each is timed
+    # twice, alternately, and the faster of each kept (the least disturbed run).
+    runs = {1: [], 2: []}
+    for _ in range(1 if quick else 2):
+        for w in (1, 2):
+            runs[w].append(timed(scene, "C", workers=w))
+    one, two = (min(runs[w], key=lambda r: r["seconds"]) for w in (1, 2))
     out = {
         "scene": f"terrain 10,000 polygons {size[0]}x{size[1]}, C",
         "one_worker_seconds": one["seconds"],
