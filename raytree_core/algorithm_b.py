@@ -156,10 +156,20 @@ def render_b(
         monitor.progress(0.1 + 0.8 * (1 - 0.5**level), "tracing cell corners")
         cp, y0, y1, x0, x1 = cells.T
         corner_pix = np.stack([y0 * W + x0, y0 * W + x1, y1 * W + x0, y1 * W + x1])
-        col, sig, ok = corners.lookup(np.tile(cp, 4), corner_pix.ravel())
-        col = col.reshape(4, len(cells), 3)
-        sig = sig.reshape(4, len(cells))
-        ok = ok.reshape(4, len(cells)).all(axis=0)
+        need = _blended_corners(cells, pix_cell, rows, cols)
+        m = need.ravel()
+        nc = len(cells)
+        col = np.zeros((4 * nc, 3))
+        sig = np.zeros(4 * nc, dtype=np.uint64)
+        ok = np.ones(4 * nc, dtype=bool)
+        col[m], sig[m], ok[m] = corners.lookup(np.tile(cp, 4)[m], corner_pix.ravel()[m])
+        col, sig = col.reshape(4, nc, 3), sig.reshape(4, nc)
+        ok = ok.reshape(4, nc).all(axis=0)
+        # A corner no pixel is blended from is not traced; it takes the values of one that is,
+        # so that it never makes adaptive B split a cell.
+        first = need.argmax(axis=0)
+        col = np.where(need[..., None], col, col[first, np.arange(nc)][None])
+        sig = np.where(need, sig, sig[first, np.arange(nc)][None])
         # Cells with a corner whose plane is not in front of the eye: their pixels exactly.
         bad_cell = ~ok
         if bad_cell.any():
@@ -190,6 +200,21 @@ def render_b(
     stats.count("pixels_traced_exactly", int(exact.sum()))
     stats.count("primary_rays_saved", len(pix) - stats.rays["primary"])
     return image.reshape(H, W, 3), ids
+
+
+def _blended_corners(cells, pix_cell, rows, cols):
+    """(4, cells) mask of the corners C1..C4 that some visible pixel of the cell is blended
+    from, with a weight above 0. A corner where the polygon is not seen can have none: with
+    n = 2 every pixel is a corner and is blended from itself alone, so a corner off the polygon
+    would be traced for nothing (and B with n = 2 would shoot more rays than A)."""
+    _, y0, y1, x0, x1 = cells[pix_cell].T
+    u_pos = cols > x0  # u > 0 (u is 0 in a cell one pixel wide)
+    u_lt1 = (x1 == x0) | (cols < x1)  # u < 1
+    w_pos = rows > y0
+    w_lt1 = (y1 == y0) | (rows < y1)
+    flags = (u_lt1 & w_lt1, u_pos & w_lt1, u_lt1 & w_pos, u_pos & w_pos)  # C1, C2, C3, C4
+    n = len(cells)
+    return np.stack([np.bincount(pix_cell, weights=f, minlength=n) > 0 for f in flags])
 
 
 def _split(cells, pix_cell, split, rows, cols, exact, H, W):

@@ -103,8 +103,9 @@ def test_06_comparison_records_and_report(tmp_path):
     # n = 2: every pixel of a 2 x 2 cell is one of its corners, so B traces what A traces
     for key in (("B", 2), ("B-adaptive", 2)):
         assert by[key]["errors"]["max"] == 0
-        # ... and saves nothing: cells on a polygon's edge add corners off the polygon
-        assert by[key]["ray_ratio"] <= 1
+        # ... and exactly A's rays: a corner off the polygon is blended into no pixel (each
+        # pixel of a 2 x 2 cell is one of its corners, weight 1), so it is not traced
+        assert by[key]["rays"]["primary"] == by[("A", 1)]["rays"]["primary"]
     # n = 4 interpolates the floor's shading: some error, fewer rays
     assert by[("B", 4)]["errors"]["max"] > 0
     assert by[("B", 4)]["ray_ratio"] > 2

@@ -233,9 +233,10 @@ def expected_b_rays(data: dict, ids: np.ndarray, n: int) -> int:
     each polygon's cells are n x n pixels from its envelope's first line and column (the
     envelope: its projected bounding box widened by one pixel, cut at the image); a cell holding
     a pixel where the polygon is seen shoots one ray per distinct corner pixel (a cell cut to
-    one line or column has coinciding corners); a corner off the polygon is traced on its
-    plane, and if that plane is behind the eye there, the cell's pixels are traced one by one
-    (one ray each)."""
+    one line or column has coinciding corners) that some pixel of the cell is blended from
+    with a weight above 0 in (1-u)[(1-w)C1 + w C3] + u[(1-w)C2 + w C4]; a corner off the
+    polygon is traced on its plane, and if that plane is behind the eye there, the cell's
+    pixels are traced one by one (one ray each)."""
     cam = data["camera"]
     H, W = ids.shape
     faces = [
@@ -265,6 +266,15 @@ def expected_b_rays(data: dict, ids: np.ndarray, n: int) -> int:
     x1 = np.minimum(x0 + n - 1, c1[cp])
     corner_rows = np.stack([y0, y0, y1, y1], axis=1)
     corner_cols = np.stack([x0, x1, x0, x1], axis=1)
+    # The blend weights of each pixel's four corners, from its place in its cell.
+    py0, py1 = y0[cell_of_pixel.ravel()], y1[cell_of_pixel.ravel()]
+    px0, px1 = x0[cell_of_pixel.ravel()], x1[cell_of_pixel.ravel()]
+    u = np.where(px1 > px0, (cols - px0) / np.maximum(px1 - px0, 1), 0.0)
+    w = np.where(py1 > py0, (rows - py0) / np.maximum(py1 - py0, 1), 0.0)
+    weights = np.stack([(1 - u) * (1 - w), u * (1 - w), (1 - u) * w, u * w], axis=1)
+    blended = np.zeros((len(cells), 4), dtype=bool)
+    for k in range(4):
+        np.logical_or.at(blended[:, k], cell_of_pixel.ravel(), weights[:, k] > 0)
     cpoly = np.repeat(cp, 4)
     crow, ccol = corner_rows.ravel(), corner_cols.ravel()
     on_polygon = ids[crow, ccol] == cpoly
@@ -275,8 +285,9 @@ def expected_b_rays(data: dict, ids: np.ndarray, n: int) -> int:
         t = np.einsum("ij,ij->i", normal[cpoly], centre[cpoly] - eye) / nd
     valid = on_polygon | (np.isfinite(t) & (t > 0))
     keys = (cpoly * H + crow) * W + ccol
-    corner_rays = len(np.unique(keys[valid]))
-    bad_cell = ~valid.reshape(-1, 4).all(axis=1)
+    traced = blended.ravel()
+    corner_rays = len(np.unique(keys[valid & traced]))
+    bad_cell = ~(valid | ~traced).reshape(-1, 4).all(axis=1)
     exact_pixels = int(np.count_nonzero(bad_cell[cell_of_pixel.ravel()]))
     return corner_rays + exact_pixels
 
