@@ -19,7 +19,8 @@ How the paper's description is read, and how its gaps are closed:
   hidden behind another polygon) is evaluated on the polygon's *plane*: the corner's ray meets
   the plane and a full ray tree grows from there, as if the polygon went on. If the plane is
   not in front of the eye at that corner, the cell's visible pixels are traced one by one (as
-  in A). So no pixel of a visible polygon is left without a colour.
+  in A). So no pixel of a visible polygon is left without a colour. A corner that no visible
+  pixel of the cell is blended from (all its weights 0) is not traced at all.
 * Adaptive B (beyond the paper): a cell whose corners disagree (their trees saw different
   polygons, a light reached some corners and not others, or their colours differ by more than
   ``tolerance`` in some channel) is split in four, down to cells of 2 x 2 pixels, where every
