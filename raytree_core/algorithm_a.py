@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .primary import primary_visibility
+from .primary import plane_depth, visible_polygons
 from .rays import Rays
 from .raytree import trace
 
@@ -19,16 +19,18 @@ def roots_per_chunk(scene) -> int:
     return max(256, ROOTS_PER_CHUNK // min(growth, 1 << 7))
 
 
-def trace_pixels(scene, ids, depth, pix, stats, monitor, search, fraction=(0.0, 1.0), pool=None):
+def trace_pixels(scene, ids, pix, stats, monitor, search, fraction=(0.0, 1.0), pool=None):
     """Colours of the pixels ``pix`` (flat indices) from their primary hits, chunk by chunk
-    (or tile by tile on the worker processes of ``pool``, parallel.py)."""
+    (or tile by tile on the worker processes of ``pool``, parallel.py). The hit's distance
+    is taken here, from the ray itself (primary.plane_depth)."""
     cam = scene.camera
     W = cam.width
+    flat_ids = ids.ravel()
     if pool is not None:
         rows, cols = np.divmod(pix, W)
         d = cam.directions(rows, cols)
-        flat_ids, flat_depth = ids.ravel()[pix], depth.ravel()[pix]
-        return pool.trace(cam.eye, d, flat_ids, flat_depth, stats, monitor, fraction)
+        poly = flat_ids[pix]
+        return pool.trace(cam.eye, d, poly, plane_depth(scene, d, poly), stats, monitor, fraction)
     colour = np.zeros((len(pix), 3))
     signature = np.zeros(len(pix), dtype=np.uint64)
     step = roots_per_chunk(scene)
@@ -38,9 +40,11 @@ def trace_pixels(scene, ids, depth, pix, stats, monitor, search, fraction=(0.0, 
         monitor.progress(f0 + (f1 - f0) * s / max(1, len(pix)), "tracing ray trees")
         chunk = pix[s : s + step]
         rows, cols = np.divmod(chunk, W)
-        rays = Rays.make(cam.eye, cam.directions(rows, cols))
+        d = cam.directions(rows, cols)
+        poly = flat_ids[chunk]
+        rays = Rays.make(cam.eye, d)
         colour[s : s + step], signature[s : s + step] = trace(
-            scene, rays, ids.ravel()[chunk], depth.ravel()[chunk], stats, monitor, search
+            scene, rays, poly, plane_depth(scene, d, poly), stats, monitor, search
         )
     return colour, signature
 
@@ -50,14 +54,12 @@ def render_a(scene, stats, monitor, search, pool=None):
     H, W = cam.height, cam.width
     with stats.phase("shooting_rays"):
         if pool is not None:  # the bands of screen lines shared among the workers
-            ids, depth = pool.primary(stats, monitor)
+            ids = pool.primary(stats, monitor)
         else:
-            ids, depth = primary_visibility(scene, stats, monitor)
+            ids = visible_polygons(scene, stats, monitor)
     pix = np.flatnonzero(ids >= 0)
     stats.rays["primary"] += len(pix)
     image = np.empty((H * W, 3))
     image[:] = scene.background
-    image[pix], _ = trace_pixels(
-        scene, ids, depth, pix, stats, monitor, search, (0.05, 1.0), pool=pool
-    )
+    image[pix], _ = trace_pixels(scene, ids, pix, stats, monitor, search, (0.05, 1.0), pool=pool)
     return image.reshape(H, W, 3), ids

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 
 from .algorithm_a import trace_pixels
-from .primary import primary_visibility
+from .primary import plane_depth, visible_polygons
 from .rays import Rays
 from .raytree import trace
 
@@ -47,12 +47,44 @@ def blend(c1, c2, c3, c4, u, w):
     return (1 - u) * ((1 - w) * c1 + w * c3) + u * ((1 - w) * c2 + w * c4)
 
 
-class _Corners:
-    """Colours of the corner rays traced so far, keyed by (polygon, pixel): a corner shared by
-    two cells of the same polygon, or needed again after a split, is traced once."""
+def blend_cells(corner_colour, cells, cell, offset):
+    """``blend`` for every visible pixel at once, in two steps: down the cell's left and right
+    sides, (1-w) C1 + w C3 and (1-w) C2 + w C4, once per line of a cell; then along each pixel's
+    line, (1-u) left + u right. The same operations in the same order as ``blend``, so the same
+    numbers, with a quarter of the work for n = 4. ``corner_colour``: (4, cells, 3), C1..C4;
+    ``offset``: each pixel's (dy, dx) in its cell. Returns (3, pixels): channels first, so that
+    every operation runs along one long axis."""
+    dy, dx = offset
+    height = cells[:, 2] - cells[:, 1] + 1
+    first_line = np.cumsum(height) - height
+    line_cell = np.repeat(np.arange(len(cells)), height)
+    j = np.arange(len(line_cell)) - first_line[line_cell]  # line within its cell
+    w = j / np.maximum(height - 1, 1)[line_cell]  # (0 in a cell one line high)
+    # (np.take gathers rows several times faster than fancy indexing does)
+    per_cell = np.ascontiguousarray(corner_colour.transpose(0, 2, 1))  # (4, 3, cells)
+    c1, c2, c3, c4 = np.take(per_cell, line_cell, axis=2)
+    left = (1 - w) * c1 + w * c3  # (3, lines)
+    right = (1 - w) * c2 + w * c4
+    line = first_line[cell] + dy
+    u = dx / np.maximum(cells[:, 4] - cells[:, 3], 1)[cell]  # (0 in a cell one pixel wide)
+    out = np.take(left, line, axis=1)
+    out *= 1 - u
+    part = np.take(right, line, axis=1)
+    part *= u
+    out += part
+    return out
 
-    def __init__(self, scene, ids, depth, stats, monitor, search, pool=None):
-        self.scene, self.ids, self.depth = scene, ids.ravel(), depth.ravel()
+
+class _Corners:
+    """Colours of the corner rays, keyed by (polygon, pixel).
+
+    Plain B asks once, for corners that are all different (cells of one polygon never share
+    a pixel, and a cell one pixel wide or high blends from C1 (and C3 or C2) alone): they are
+    traced in the order asked. Adaptive B (``reuse``) keeps what it traced, so that a corner
+    needed again after a split is traced once."""
+
+    def __init__(self, scene, ids, stats, monitor, search, pool=None, reuse=False):
+        self.scene, self.ids, self.reuse = scene, ids.ravel(), reuse
         self.stats, self.monitor, self.search = stats, monitor, search
         self.pool = pool  # worker processes (parallel.py), or None: this process
         cam = scene.camera
@@ -63,26 +95,25 @@ class _Corners:
         self.valid = np.zeros(0, dtype=bool)
 
     def lookup(self, poly, pix):
-        keys = poly * self.npix + pix
+        keys = poly.astype(np.int64) * self.npix + pix
+        if not self.reuse:
+            return self._trace(keys)
         new = np.setdiff1d(np.unique(keys), self.keys, assume_unique=True)
         if len(new):
-            self._trace(new)
+            self._keep(new, *self._trace(new))
         at = np.searchsorted(self.keys, keys)
-        return self.colour[at], self.signature[at], self.valid[at]
+        return np.take(self.colour, at, axis=0), self.signature[at], self.valid[at]
 
     def _trace(self, keys):
         scene, cam = self.scene, self.scene.camera
         poly, pix = np.divmod(keys, self.npix)
         rows, cols = np.divmod(pix, cam.width)
         d = cam.directions(rows, cols)
-        polys = scene.polygons
-        # Where the polygon is the one seen, its corner is exactly A's primary hit; elsewhere
-        # the corner ray meets the polygon's plane.
+        # The corner ray meets the polygon's plane: where the polygon is the one seen, that is
+        # exactly A's primary hit (the same formula on the same ray); elsewhere the tree grows
+        # from the plane, as if the polygon went on.
         seen = self.ids[pix] == poly
-        nd = np.einsum("ij,ij->i", d, polys.normal[poly])
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t_plane = np.einsum("ij,ij->i", polys.normal[poly], polys.centroid[poly] - cam.eye) / nd
-        t = np.where(seen, self.depth[pix], t_plane)
+        t = plane_depth(scene, d, poly)
         valid = seen | (np.isfinite(t) & (t > 0))
         colour = np.zeros((len(keys), 3))
         signature = np.zeros(len(keys), dtype=np.uint64)
@@ -102,6 +133,9 @@ class _Corners:
                 )
         self.stats.rays["primary"] += len(idx)
         self.stats.count("corner_rays_off_polygon", int(np.count_nonzero(valid & ~seen)))
+        return colour, signature, valid
+
+    def _keep(self, keys, colour, signature, valid):
         merged = np.concatenate([self.keys, keys])
         order = np.argsort(merged, kind="stable")
         self.keys = merged[order]
@@ -110,18 +144,32 @@ class _Corners:
         self.valid = np.concatenate([self.valid, valid])[order]
 
 
-def _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n, W, H):
+def _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n):
     """The initial n x n cell of every visible pixel: (cells (p, y0, y1, x0, x1), cell of each
-    pixel). A cell is named by its polygon and top-left pixel."""
-    y0 = r0[p] + (rows - r0[p]) // n * n
-    x0 = c0[p] + (cols - c0[p]) // n * n
-    key = p * (H * W) + y0 * W + x0
-    uniq, pix_cell = np.unique(key, return_inverse=True)
-    cp, top_left = np.divmod(uniq, H * W)
-    y0, x0 = np.divmod(top_left, W)
+    pixel, (dy, dx) each pixel's place in its cell).
+
+    Each polygon's envelope is a grid of cells numbered one after the other, polygon after
+    polygon, so a pixel's cell is found by arithmetic alone; only the cells some visible pixel
+    falls in are kept."""
+    ncx = (c1 - c0) // n + 1  # cells per row of each polygon's envelope (envelope >= 1 pixel)
+    ncy = (r1 - r0) // n + 1
+    size = np.where(r1 >= r0, ncx.astype(np.int64) * ncy, 0)
+    base = np.concatenate([[0], np.cumsum(size)])
+    if base[-1] < 2**31:  # the cells are numbered in the pixels' integer type where they fit
+        base = base.astype(p.dtype)
+    n = p.dtype.type(n)
+    cy, dy = np.divmod(rows - r0[p], n)
+    cx, dx = np.divmod(cols - c0[p], n)
+    dense = base[p] + cy * ncx[p] + cx
+    used = np.bincount(dense, minlength=base[-1]) > 0
+    number = (np.cumsum(used) - 1).astype(p.dtype)  # dense cell -> kept cell
+    kept = np.flatnonzero(used)
+    cp = np.searchsorted(base, kept, side="right") - 1
+    cy, cx = np.divmod(kept - base[cp], ncx[cp])
+    y0, x0 = r0[cp] + cy * n, c0[cp] + cx * n
     y1 = np.minimum(y0 + n - 1, r1[cp])
     x1 = np.minimum(x0 + n - 1, c1[cp])
-    return np.stack([cp, y0, y1, x0, x1], axis=1), pix_cell.ravel()
+    return np.stack([cp, y0, y1, x0, x1], axis=1), number[dense], (dy, dx)
 
 
 def render_b(
@@ -138,26 +186,30 @@ def render_b(
     H, W = cam.height, cam.width
     with stats.phase("shooting_rays"):
         if pool is not None:  # the bands of screen lines shared among the workers
-            ids, depth = pool.primary(stats, monitor)
+            ids = pool.primary(stats, monitor)
         else:
-            ids, depth = primary_visibility(scene, stats, monitor)
-    image = np.empty((H * W, 3))
-    image[:] = scene.background
+            ids = visible_polygons(scene, stats, monitor)
+    image = np.empty((3, H * W))  # channels first (blend_cells); the caller's copy transposes
+    image[:] = np.asarray(scene.background, dtype=np.float64)[:, None]
     pix = np.flatnonzero(ids >= 0)
     if len(pix) == 0:
-        return image.reshape(H, W, 3), ids
-    p = ids.ravel()[pix]
-    rows, cols = np.divmod(pix, W)
-    r0, r1, c0, c1 = cam.envelopes(scene.polygons)
-    cells, pix_cell = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n, W, H)
-    corners = _Corners(scene, ids, depth, stats, monitor, search, pool)
+        return image.T.reshape(H, W, 3), ids
+    # Per-pixel integers in 32 bits where they fit: half the memory traffic of the cell
+    # bookkeeping, which runs over every visible pixel.
+    small = np.int32 if H * W < 2**31 and len(scene.polygons) < 2**31 else np.int64
+    pix = pix.astype(small)
+    p = ids.ravel()[pix].astype(small)
+    rows, cols = np.divmod(pix, small(W))
+    r0, r1, c0, c1 = (e.astype(small) for e in cam.envelopes(scene.polygons))
+    cells, pix_cell, offset = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n)
+    corners = _Corners(scene, ids, stats, monitor, search, pool, reuse=adaptive)
     exact = np.zeros(len(pix), dtype=bool)  # pixels traced one by one
     level = 0
     while True:
         monitor.progress(0.1 + 0.8 * (1 - 0.5**level), "tracing cell corners")
         cp, y0, y1, x0, x1 = cells.T
         corner_pix = np.stack([y0 * W + x0, y0 * W + x1, y1 * W + x0, y1 * W + x1])
-        need = _blended_corners(cells, pix_cell, rows, cols)
+        need = _blended_corners(cells, pix_cell, offset)
         m = need.ravel()
         nc = len(cells)
         col = np.zeros((4 * nc, 3))
@@ -184,38 +236,53 @@ def render_b(
         if not split.any():
             break
         cells, pix_cell = _split(cells, pix_cell, split, rows, cols, exact, H, W)
+        offset = (rows - cells[:, 1][pix_cell], cols - cells[:, 3][pix_cell])
         level += 1
     stats.count("cells", len(cells))
-    # Blend every pixel from its cell's corners.
-    cp, y0, y1, x0, x1 = cells[pix_cell].T
-    u = np.where(x1 > x0, (cols - x0) / np.maximum(x1 - x0, 1), 0.0)
-    w = np.where(y1 > y0, (rows - y0) / np.maximum(y1 - y0, 1), 0.0)
-    # The corner colours of the final cells were looked up by the loop's last pass (``col``):
-    # each pixel takes its own cell's four, without a search per pixel.
-    c = col[:, pix_cell]
-    image[pix] = blend(c[0], c[1], c[2], c[3], u, w)
+    # Blend every pixel from its cell's corners. The corner colours of the final cells were
+    # looked up by the loop's last pass (``col``): no search per pixel.
+    image[:, pix] = blend_cells(col, cells, pix_cell, offset)
     if exact.any():
         ex = pix[exact]
-        image[ex], _ = trace_pixels(scene, ids, depth, ex, stats, monitor, search, pool=pool)
+        colour, _ = trace_pixels(scene, ids, ex, stats, monitor, search, pool=pool)
+        image[:, ex] = colour.T
         stats.rays["primary"] += len(ex)
     stats.count("pixels_traced_exactly", int(exact.sum()))
     stats.count("primary_rays_saved", len(pix) - stats.rays["primary"])
-    return image.reshape(H, W, 3), ids
+    return image.T.reshape(H, W, 3), ids
 
 
-def _blended_corners(cells, pix_cell, rows, cols):
+def _blended_corners(cells, pix_cell, offset):
     """(4, cells) mask of the corners C1..C4 that some visible pixel of the cell is blended
     from, with a weight above 0. A corner where the polygon is not seen can have none: with
     n = 2 every pixel is a corner and is blended from itself alone, so a corner off the polygon
-    would be traced for nothing (and B with n = 2 would shoot more rays than A)."""
-    _, y0, y1, x0, x1 = cells[pix_cell].T
-    u_pos = cols > x0  # u > 0 (u is 0 in a cell one pixel wide)
-    u_lt1 = (x1 == x0) | (cols < x1)  # u < 1
-    w_pos = rows > y0
-    w_lt1 = (y1 == y0) | (rows < y1)
-    flags = (u_lt1 & w_lt1, u_pos & w_lt1, u_lt1 & w_pos, u_pos & w_pos)  # C1, C2, C3, C4
+    would be traced for nothing (and B with n = 2 would shoot more rays than A).
+
+    In a full cell (every pixel visible) each corner is blended from its own pixel, so only
+    the cells with pixels missing are looked at pixel by pixel."""
     n = len(cells)
-    return np.stack([np.bincount(pix_cell, weights=f, minlength=n) > 0 for f in flags])
+    span_y = cells[:, 2] - cells[:, 1]
+    span_x = cells[:, 4] - cells[:, 3]
+    # C2 and C4 have weight u = 0 at every pixel of a cell one pixel wide; C3, C4 likewise w.
+    need = np.stack([np.ones(n, bool), span_x > 0, span_y > 0, (span_x > 0) & (span_y > 0)])
+    partial = np.bincount(pix_cell, minlength=n) < (span_y + 1) * (span_x + 1)
+    if not partial.any():
+        return need
+    sel = partial[pix_cell]
+    cell = pix_cell[sel]
+    dy, dx = offset[0][sel], offset[1][sel]
+    # u > 0 where dx > 0; u < 1 where dx < x1 - x0, or in a cell one pixel wide (u = 0)
+    last_x = np.maximum(span_x, 1)[cell]
+    last_y = np.maximum(span_y, 1)[cell]
+    # The signs of u, 1 - u, w and 1 - w as one code of 4 bits per pixel, counted per cell.
+    code = (dx > 0) + 2 * (dx < last_x) + 4 * (dy > 0) + 8 * (dy < last_y)
+    key = cell.astype(np.int64) * 16 + code  # (64 bits: cells x 16 may not fit in 32)
+    per_code = np.bincount(key, minlength=16 * n).reshape(n, 16)[partial] > 0
+    c = np.arange(16)
+    u_pos, u_lt1, w_pos, w_lt1 = c & 1 > 0, c & 2 > 0, c & 4 > 0, c & 8 > 0
+    weight = np.stack([u_lt1 & w_lt1, u_pos & w_lt1, u_lt1 & w_pos, u_pos & w_pos], axis=1)
+    need[:, partial] = (per_code.astype(np.int64) @ weight.astype(np.int64)).T > 0
+    return need
 
 
 def _split(cells, pix_cell, split, rows, cols, exact, H, W):
@@ -243,7 +310,8 @@ def _split(cells, pix_cell, split, rows, cols, exact, H, W):
     )
     # The cells of one polygon never overlap, so a cell is named by its polygon and top-left
     # pixel: one int64 key (a row-wise unique over the 5 columns sorts far more slowly).
-    key = (all_cells[:, 0] * H + all_cells[:, 1]) * W + all_cells[:, 3]
+    c64 = all_cells.astype(np.int64)
+    key = (c64[:, 0] * H + c64[:, 1]) * W + c64[:, 3]
     _, first, inv = np.unique(key, return_index=True, return_inverse=True)
     uniq = all_cells[first]
     inv = inv.ravel()

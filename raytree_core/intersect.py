@@ -22,7 +22,10 @@ from .culling import (
 )
 from .rays import Rays, basis
 
-BLOCK = 1 << 20  # ray-polygon pairs per block of the brute-force search
+# Ray-polygon pairs per block of the brute-force search: the (rays x polygons) arrays of a block
+# (512 KiB each) stay in a core's L2 cache. Measured (docs/performance.md): 1 << 16 grows
+# the trees 20-30% faster than 1 << 20 on the bundled scenes, and 1 << 15 to 1 << 17 are alike.
+BLOCK = 1 << 16
 
 
 def candidate_hits(rays: Rays, polygons, counters: CullingCounters):

@@ -138,7 +138,7 @@ def _worker(conn, scene, search) -> None:
     """A worker's life: tasks until told to stop (None) or the pipe closes. A task is
     ("trace", roots) for the trees of a tile of roots, or ("primary", (k, K)) for a share of
     the primary visibility's bands."""
-    from .primary import primary_visibility
+    from .primary import visible_polygons
     from .raytree import trace
     from .stats import RenderStats
 
@@ -157,7 +157,7 @@ def _worker(conn, scene, search) -> None:
                 rays = Rays.make(origin, direction)
                 result = trace(scene, rays, poly, t, stats, None, search)
             else:  # timed by the caller, whose phase "shooting_rays" waits for it
-                result = primary_visibility(scene, stats, None, band_share=args)
+                result = visible_polygons(scene, stats, None, band_share=args)
         except Exception as exc:  # sent back so the caller can name the failure
             conn.send((task_id, "error", f"{type(exc).__name__}: {exc}"))
             return
@@ -257,21 +257,18 @@ class WorkerPool:
         return colour, signature
 
     def primary(self, stats, monitor):
-        """primary.primary_visibility, its bands shared among the workers (k, k + K, ...)."""
+        """primary.visible_polygons, its bands shared among the workers (k, k + K, ...)."""
         cam = self.scene.camera
         ids = np.full((cam.height, cam.width), -1, dtype=np.int64)
-        depth = np.full((cam.height, cam.width), np.inf)
         K = self.workers
         tasks = [("primary", (k, K)) for k in range(K)]
 
         def store(k, result):
-            share_ids, share_depth = result
-            mine = share_ids >= 0  # a pixel is in one band, so in one share
-            ids[mine] = share_ids[mine]
-            depth[mine] = share_depth[mine]
+            mine = result >= 0  # a pixel is in one band, so in one share
+            ids[mine] = result[mine]
 
         self._run(tasks, store, stats, monitor, (0.0, 0.05), "primary rays")
-        return ids, depth
+        return ids
 
     def _run(self, tasks, store, stats, monitor, fraction, phase):
         """Hands the tasks to free workers until all are done; ``store(k, result)`` takes the

@@ -17,18 +17,47 @@ from __future__ import annotations
 
 import numpy as np
 
-from .culling import plane_distance, test_d_inside, test_d_inside_screen
+from .culling import test_d_inside, test_d_inside_screen
 from .intersect import nearest_per_key
-from .rays import basis
+from .rays import EPS, basis
 
 PAIR_BUDGET = 1 << 20  # (pixel, polygon) candidate pairs tested at once
 
 
 def primary_visibility(scene, stats=None, monitor=None, band_share=None):
-    """Polygon seen at each pixel's centre and the distance to it.
+    """Polygon seen at each pixel's centre and the distance to it along the pixel's unit ray.
 
     Returns (ids, t): int64 (H, W) internal polygon index (-1 where no polygon is seen) and
-    float64 (H, W) distance along the pixel's unit ray.
+    float64 (H, W) distance (inf where no polygon is seen). The renderers call
+    ``visible_polygons`` and take the distance only at the pixels they trace (``plane_depth``):
+    Algorithm B needs it at its cell corners alone.
+    """
+    cam = scene.camera
+    ids = visible_polygons(scene, stats, monitor, band_share)
+    depth = np.full(ids.size, np.inf)
+    pix = np.flatnonzero(ids >= 0)
+    if len(pix):
+        rows, cols = np.divmod(pix, cam.width)
+        depth[pix] = plane_depth(scene, cam.directions(rows, cols), ids.ravel()[pix])
+    return ids, depth.reshape(ids.shape)
+
+
+def plane_depth(scene, d, poly):
+    """Distance along the unit rays ``d`` from the eye to the planes of the polygons ``poly``.
+
+    The one formula for a primary hit's distance: A's pixels, B's cell corners (on or off their
+    polygon) and B's pixels traced one by one all use it, so a corner that is also a pixel of A
+    gets the same ray tree, bit for bit."""
+    polys = scene.polygons
+    normal = np.take(polys.normal, poly, axis=0)  # (np.take: fancy indexing of rows is slower)
+    nd = np.einsum("ij,ij->i", d, normal)
+    oc = np.take(polys.centroid, poly, axis=0) - scene.camera.eye
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.einsum("ij,ij->i", normal, oc) / nd
+
+
+def visible_polygons(scene, stats=None, monitor=None, band_share=None):
+    """Polygon seen at each pixel's centre: int64 (H, W) internal index, -1 where none.
 
     ``band_share = (k, K)`` computes only the bands of screen lines numbered k, k + K, ... (the
     other pixels stay -1): K worker processes (parallel.py) share the image this way. Every band
@@ -37,10 +66,9 @@ def primary_visibility(scene, stats=None, monitor=None, band_share=None):
     cam, polys = scene.camera, scene.polygons
     H, W = cam.height, cam.width
     ids = np.full(H * W, -1, dtype=np.int64)
-    depth = np.full(H * W, np.inf)
     P = len(polys)
     if P == 0:
-        return ids.reshape(H, W), depth.reshape(H, W)
+        return ids.reshape(H, W)
     r0, r1, c0, c1 = cam.envelopes(polys)
     cols = np.maximum(c1 - c0 + 1, 0)
     has = r1 >= r0
@@ -58,8 +86,7 @@ def primary_visibility(scene, stats=None, monitor=None, band_share=None):
     if band_share is not None:
         bands = bands[band_share[0] :: band_share[1]]
     front, screen = cam.screen_vertices(polys)
-    mag = polys.magnitude * np.sqrt(3)
-    eye_norm = float(np.linalg.norm(cam.eye))
+    depth = _Depth(scene, front)
     tested = 0
     for y0, y1 in bands:  # a band of screen lines [y0, y1)
         if monitor is not None:
@@ -70,82 +97,130 @@ def primary_visibility(scene, stats=None, monitor=None, band_share=None):
         br0 = np.maximum(r0[in_band], y0)
         br1 = np.minimum(r1[in_band], y1 - 1)
         n_rows = br1 - br0 + 1
-        n_cols = cols[in_band]
-        counts = n_rows * n_cols
-        # All (pixel, polygon) pairs of the band, without a loop: pair k of polygon p is pixel
-        # (br0 + k // n_cols, c0 + k % n_cols).
-        total = int(counts.sum())
+        counts = n_rows * cols[in_band]
+        tested += int(counts.sum())
         for g0, g1 in _groups(counts, PAIR_BUDGET):
-            sub = slice(g0, g1)
-            cnt = counts[sub]
-            n = int(cnt.sum())
-            if n == 0:
-                continue
-            poly = np.repeat(in_band[sub], cnt)
-            k = np.arange(n) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            nc = np.repeat(n_cols[sub], cnt)
-            row = np.repeat(br0[sub], cnt) + k // nc
-            col = np.repeat(c0[in_band[sub]], cnt) + k % nc
-            # d: containment, in screen space for polygons wholly in front of the eye, in ray
-            # space for the few that cross the eye's plane (their projection is not defined).
-            inside = np.zeros(n, dtype=bool)
-            flat_mask = front[poly]
-            flat = np.nonzero(flat_mask)[0]
-            # Most pixels of a line lie well inside or well outside the polygon: decided by
-            # the line's crossings with its edges (_line_spans); the rest get test d, exact.
-            sure_in, unsure = _line_spans(polys, screen, poly[flat], row[flat], col[flat])
-            inside[flat[sure_in]] = True
-            u = flat[unsure]
-            inside[u] = test_d_inside_screen(polys, screen, poly[u], row[u], col[u])
-            cross = np.nonzero(~flat_mask)[0]
-            if len(cross):
-                dc = cam.directions(row[cross], col[cross])
-                u, w = basis(dc)
-                eye = np.broadcast_to(cam.eye, dc.shape)
-                inside[cross] = test_d_inside(polys, poly[cross], eye, u, w)
-            poly, row, col = poly[inside], row[inside], col[inside]
-            # Distance along the pixel's unit ray to the plane of each polygon holding it.
-            d = cam.directions(row, col)
-            nd = np.einsum("ij,ij->i", d, polys.normal[poly])
-            oc = polys.centroid[poly] - cam.eye
-            with np.errstate(divide="ignore", invalid="ignore"):
-                t, terr = plane_distance(polys.normal[poly], oc, nd, mag[poly], eye_norm, 0.0)
-            ahead = (nd != 0) & (t > terr)
-            pix = row[ahead] * W + col[ahead]
-            poly, t, terr = poly[ahead], t[ahead], terr[ahead]
-            _merge(ids, depth, pix, poly, t, terr, rank)
-        tested += total
+            group = in_band[g0:g1]
+            spans, pairs = _inside_pairs(
+                scene, screen, front, group, br0[g0:g1], n_rows[g0:g1], c0, cols
+            )
+            _merge(ids, spans, pairs, depth, rank, (y0 * W, y1 * W))
     if stats is not None:
         stats.count("primary_candidate_tests", tested)
-    return ids.reshape(H, W), depth.reshape(H, W)
+    return ids.reshape(H, W)
 
 
-def _line_spans(polys, screen, poly, row, col):
-    """Which (polygon, pixel) pairs test d would find inside, decided without it where that is
-    certain: (sure_in, unsure) masks.
+def _inside_pairs(scene, screen, front, group, br0, n_rows, c0, cols):
+    """Where a group of polygons holds pixel centres (test d), over the group's lines
+    ``br0 .. br0 + n_rows - 1``: (spans, pairs). ``spans`` (polygon, row, first column,
+    length) are runs of pixels inside for sure; ``pairs`` (polygon, row, column) are the
+    pixels found inside one by one."""
+    cam, polys = scene.camera, scene.polygons
+    out = []
+    spans = (np.zeros(0, dtype=np.int64),) * 4
+    # Polygons wholly in front of the eye: line by line, from the edges' crossings.
+    fg = np.nonzero(front[group])[0]
+    if len(fg):
+        lp = np.repeat(group[fg], n_rows[fg])
+        lr = np.repeat(br0[fg], n_rows[fg]) + _ramp(n_rows[fg])
+        lc0 = c0[lp]
+        lc1 = lc0 + cols[lp] - 1
+        inner, edge = _line_ranges(polys, screen, lp, lr, lc0, lc1)
+        line, first, length = inner
+        spans = (lp[line], lr[line], first, length)
+        line, col = _expand(*edge)
+        p, r = lp[line], lr[line]
+        keep = test_d_inside_screen(polys, screen, p, r, col)
+        out.append((p[keep], r[keep], col[keep]))
+    # The few polygons that cross the eye's plane (their projection is not defined): every
+    # pixel of their envelope, with test d in ray space.
+    cg = np.nonzero(~front[group])[0]
+    if len(cg):
+        cnt = n_rows[cg] * cols[group[cg]]
+        p = np.repeat(group[cg], cnt)
+        k = _ramp(cnt)
+        nc = np.repeat(cols[group[cg]], cnt)
+        r = np.repeat(br0[cg], cnt) + k // nc
+        col = c0[p] + k % nc
+        dc = cam.directions(r, col)
+        u, w = basis(dc)
+        keep = test_d_inside(polys, p, np.broadcast_to(cam.eye, dc.shape), u, w)
+        out.append((p[keep], r[keep], col[keep]))
+    if not out:
+        return spans, (np.zeros(0, dtype=np.int64),) * 3
+    return spans, tuple(np.concatenate([o[i] for o in out]) for i in range(3))
 
-    Pairs come polygon by polygon, line by line. For each polygon and screen line, the edges
-    that cross the line through the pixel centres are found with test d's own half-open rule
-    (an end point exactly on the line counts above it), and where they meet the line. With no
-    crossing every pixel of the line is outside; with two, at xl <= xr, a pixel is inside
-    exactly when xl < col < xr, and test d (which counts the crossings to the right of the
-    pixel) gives the same answer wherever col is further than ``tol`` from both: a half pixel,
-    far beyond the rounding of the crossings, plus a relative term for huge coordinates. Pixels
-    within ``tol`` of a crossing, and lines crossed more than twice (concave polygons), are
-    left to test d, so the image is the one test d alone would give.
+
+def _ramp(counts):
+    """0, 1, .., c - 1 for each count c, concatenated."""
+    n = int(counts.sum())
+    return np.arange(n) - np.repeat(np.cumsum(counts) - counts, counts)
+
+
+def _expand(line, start, length):
+    """The pixels of ranges of columns: (line of each, column of each)."""
+    length = np.maximum(length, 0)
+    return np.repeat(line, length), np.repeat(start, length) + _ramp(length)
+
+
+def _line_ranges(polys, screen, lp, lr, lc0, lc1):
+    """Columns of each line (polygon ``lp``, screen line ``lr``, envelope ``lc0 .. lc1``) that
+    test d would find inside, where that is certain, and those left to test d.
+
+    Returns two sets of ranges of columns (line, first column, length): ``inner``, inside for
+    sure, and ``edge``, to be tested. The edges that cross the line through the pixel centres
+    are found with test d's own half-open rule (an end point exactly on the line counts above
+    it), and where they meet the line. With no crossing every pixel of the line is outside;
+    with two, at xl <= xr, a pixel is inside exactly when xl < col < xr, and test d (which
+    counts the crossings to the right of the pixel) gives the same answer wherever col is
+    further than ``tol`` from both: a half pixel, far beyond the rounding of the crossings,
+    plus a relative term for huge coordinates. Pixels within ``tol`` of a crossing, and lines
+    crossed more than twice (concave polygons) or at coordinates out of range, are left to
+    test d, so the image is the one test d alone would give; no pair is made for the pixels
+    outside for sure.
     """
-    n = len(poly)
-    if n == 0:
-        return np.zeros(0, dtype=bool), np.zeros(0, dtype=bool)
-    H = int(row.max()) + 1
-    key = poly * H + row  # non-decreasing: pairs are made polygon by polygon, line by line
-    start = np.flatnonzero(np.concatenate([[True], key[1:] != key[:-1]]))
-    line_of = np.cumsum(np.concatenate([[0], (key[1:] != key[:-1]).astype(np.int64)]))
-    lp, lr = poly[start], row[start].astype(np.float64)
-    count = np.zeros(len(start), dtype=np.int64)
-    xl = np.full(len(start), np.inf)
-    xr = np.full(len(start), -np.inf)
-    tol = np.full(len(start), np.inf)
+    count, xl, xr, tol = _line_crossings(polys, screen, lp, lr)
+    lines = np.arange(len(lp))
+    with np.errstate(invalid="ignore", over="ignore"):
+        two = (count == 2) & np.isfinite(xl) & np.isfinite(xr) & np.isfinite(tol)
+        # Columns within [lo, hi] are clipped to the envelope in floating point first, so
+        # that huge or infinite crossings never overflow the conversion to integers.
+        lo_f = np.clip(xl - tol, lc0 - 1, lc1 + 1)
+        hi_f = np.clip(xr + tol, lc0 - 1, lc1 + 1)
+        in_lo_f = np.clip(xl + tol, lc0 - 1, lc1 + 1)
+        in_hi_f = np.clip(xr - tol, lc0 - 1, lc1 + 1)
+    a = np.where(two, np.maximum(np.ceil(lo_f), lc0), 0).astype(np.int64)  # c >= xl - tol
+    b = np.where(two, np.minimum(np.floor(hi_f), lc1), -1).astype(np.int64)  # c <= xr + tol
+    ia = np.where(two, np.maximum(np.floor(in_lo_f) + 1, lc0), 0).astype(np.int64)  # c > xl + tol
+    ib = np.where(two, np.minimum(np.ceil(in_hi_f) - 1, lc1), -1).astype(np.int64)  # c < xr - tol
+    has_inner = ia <= ib
+    inner = (lines[has_inner], ia[has_inner], ib[has_inner] - ia[has_inner] + 1)
+    # Edge ranges: [a, b] less the inner range; the whole envelope where undecided.
+    other = (count != 0) & ~two
+    left_end = np.where(has_inner, ia - 1, b)
+    right_start = np.where(has_inner, ib + 1, b + 1)
+    edge = (
+        np.concatenate([lines, lines[has_inner], lines[other]]),
+        np.concatenate([a, right_start[has_inner], lc0[other]]),
+        np.concatenate(
+            [
+                np.where(two, left_end - a + 1, 0),
+                b[has_inner] - right_start[has_inner] + 1,
+                lc1[other] - lc0[other] + 1,
+            ]
+        ),
+    )
+    return inner, edge
+
+
+def _line_crossings(polys, screen, lp, lr):
+    """Per line (polygon ``lp``, screen line ``lr``): how many edges cross it, the leftmost
+    and rightmost crossing columns, and the tolerance of _line_ranges."""
+    lr = lr.astype(np.float64)
+    count = np.zeros(len(lp), dtype=np.int64)
+    xl = np.full(len(lp), np.inf)
+    xr = np.full(len(lp), -np.inf)
+    tol = np.full(len(lp), np.inf)
     bucket = polys.bucket_of[lp]
     for b in np.unique(bucket):
         sel = np.nonzero(bucket == b)[0]
@@ -156,34 +231,118 @@ def _line_spans(polys, screen, poly, row, col):
         crosses = (y > r) != (y2 > r)
         with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
             xc = x + (r - y) * (x2 - x) / (y2 - y)
+            tol[sel] = 0.5 + 1e-9 * np.abs(x).max(axis=1)
         count[sel] = np.count_nonzero(crosses, axis=1)
         xl[sel] = np.where(crosses, xc, np.inf).min(axis=1)
         xr[sel] = np.where(crosses, xc, -np.inf).max(axis=1)
-        tol[sel] = 0.5 + 1e-9 * np.abs(x).max(axis=1)
-    c = col.astype(np.float64)
-    cnt, lo, hi, tl = count[line_of], xl[line_of], xr[line_of], tol[line_of]
-    two = cnt == 2
-    sure_in = two & (c > lo + tl) & (c < hi - tl)
-    sure_out = (cnt == 0) | (two & ((c < lo - tl) | (c > hi + tl)))
-    # NaN or inf anywhere (a coordinate out of range) leaves the pair to test d.
-    return sure_in, ~(sure_in | sure_out)
+    return count, xl, xr, tol
 
 
-def _merge(ids, depth, pix, poly, t, terr, rank):
-    """Folds one group's candidates into the image-wide nearest polygon per pixel."""
+class _Depth:
+    """Distances to compare where several polygons hold a pixel, with their error bounds.
+
+    The unnormalised ray through pixel (r, c) is D = forward + x(c) right + y(r) up, so
+    N . D is linear in x and y and |D| = sqrt(1 + x^2 + y^2) (the camera's axes are
+    orthonormal): t = (N . (C - eye)) |D| / (N . D) costs a few operations per pair, with no
+    (pairs x 3) arrays. The bound is culling.plane_distance's.
+    """
+
+    def __init__(self, scene, front):
+        cam, polys = scene.camera, scene.polygons
+        self.x, _ = cam.screen_xy(np.zeros(cam.width), np.arange(cam.width))
+        _, self.y = cam.screen_xy(np.arange(cam.height), np.zeros(cam.height))
+        n = polys.normal
+        self.nf, self.nr, self.nu = n @ cam.forward, n @ cam.right, n @ cam.up
+        self.num = np.einsum("ij,ij->i", n, polys.centroid - cam.eye)
+        self.mag = polys.magnitude * np.sqrt(3)
+        self.eye_norm = float(np.linalg.norm(cam.eye))
+        # A polygon wholly in front of the eye whose plane passes far enough from it is ahead
+        # at every pixel inside it: there 0 < t <= (farthest vertex), so |N . (C - eye)| =
+        # t |N . d| beats plane_distance's bound by a wide margin, and N . d cannot round to
+        # 0. Such a polygon alone at a pixel needs no distance at all.
+        far = np.linalg.norm(polys.vertices - cam.eye, axis=1)
+        reach = np.maximum.reduceat(far, polys.offsets[:-1]) if len(far) else np.zeros(0)
+        with np.errstate(invalid="ignore", over="ignore"):
+            bound = 1024 * EPS * (self.mag + self.eye_norm + reach)
+            self.sure_ahead = front & (np.abs(self.num) > bound)
+
+    def __call__(self, poly, row, col):
+        """(t, error bound, ahead) of the pairs."""
+        x, y = self.x[col], self.y[row]
+        nD = self.nf[poly] + x * self.nr[poly] + y * self.nu[poly]
+        norm = np.sqrt(1 + x * x + y * y)
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            t = self.num[poly] * norm / nD
+            terr = 32 * EPS * (self.mag[poly] + self.eye_norm + np.abs(t)) * norm / np.abs(nD)
+            ahead = (nD != 0) & (t > terr)
+        return t, terr, ahead
+
+
+def _merge(ids, spans, pairs, depth, rank, band):
+    """Folds one group's spans and pairs into the image-wide polygon seen per pixel.
+
+    A pixel of the band held by one polygon of the group alone (one span or one pair), ahead
+    for sure and with no winner yet, takes it with no distance computed and no pair made: the
+    spans are counted over the band by their ends (a running sum), most pixels end here, and B
+    needs no distance there at all. Where several polygons hold a pixel, or the winner so far
+    must be beaten, the candidates are made pixel by pixel and their distances compared."""
+    W = len(depth.x)
+    lo, hi = band  # the band's pixels
+    n = hi - lo
+    sp, sr, sc, sl = spans
+    pp, pr, pc = pairs
+    if len(sp) == 0 and len(pp) == 0:
+        return
+    start = sr * W + sc - lo
+    end = start + sl
+    # Per pixel of the band: how many spans and pairs hold it, and the sum of their polygons
+    # (the one polygon where only one holds it). Integers all the way, so the sums are exact.
+    held = np.cumsum(np.bincount(start, minlength=n + 1) - np.bincount(end, minlength=n + 1))
+    owner = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(owner, start, sp)
+    np.add.at(owner, end, -sp)
+    owner = np.cumsum(owner)[:n]
+    held = held[:n]
+    local = pr * W + pc - lo
+    if len(pp):
+        held = held + np.bincount(local, minlength=n)
+        np.add.at(owner, local, pp)
+    band_ids = ids[lo:hi]  # a view
+    one = held == 1
+    alone = one & (band_ids < 0)
+    alone[alone] = depth.sure_ahead[owner[alone]]
+    band_ids[alone] = owner[alone]
+    contested = (held > 0) & ~alone
+    if not contested.any():
+        return
+    # The candidates at the contested pixels: the pairs there, and each span's pixels there
+    # (found among the contested pixels, in order, between the span's ends).
+    keep = contested[local]
+    at = np.flatnonzero(contested)
+    a = np.searchsorted(at, start)
+    span_of, k = _expand(np.arange(len(sp)), a, np.searchsorted(at, end) - a)
+    pix = np.concatenate([local[keep], at[k]])
+    poly = np.concatenate([pp[keep], sp[span_of]])
+    row = np.concatenate([pr[keep], sr[span_of]])
+    col = pix + (lo - row * W)
+    t, terr, ahead = depth(poly, row, col)
+    pix, poly, t, terr = pix[ahead], poly[ahead], t[ahead], terr[ahead]
     if len(pix) == 0:
         return
-    keys, local = np.unique(pix, return_inverse=True)
-    # The pixel's current winner competes as one more candidate.
-    cur = ids[keys]
-    had = cur >= 0
-    all_keys = np.concatenate([local, np.nonzero(had)[0]])
-    all_poly = np.concatenate([poly, cur[had]])
-    all_t = np.concatenate([t, depth[keys][had]])
-    all_err = np.concatenate([terr, np.zeros(int(had.sum()))])
-    bp, bt = nearest_per_key(all_keys, all_poly, all_t, all_err, len(keys), rank)
-    ids[keys] = bp
-    depth[keys] = bt
+    # Keys are the band's pixels themselves: no sort. The pixel's current winner (from an
+    # earlier group of the band) competes as one more candidate, at its distance and with no
+    # error of its own.
+    involved = np.zeros(n, dtype=bool)
+    involved[pix] = True
+    had = np.flatnonzero(involved & (band_ids >= 0))
+    kr, kc = np.divmod(had + lo, W)
+    cur_t, _, _ = depth(band_ids[had], kr, kc)
+    all_keys = np.concatenate([pix, had])
+    all_poly = np.concatenate([poly, band_ids[had]])
+    all_t = np.concatenate([t, cur_t])
+    all_err = np.concatenate([terr, np.zeros(len(had))])
+    bp, _ = nearest_per_key(all_keys, all_poly, all_t, all_err, n, rank)
+    band_ids[involved] = bp[involved]
 
 
 def _bands(per_row: np.ndarray, budget: int):

@@ -75,12 +75,14 @@ def render(
         result_stats["warnings"] = list(scene.warnings)
     with np.errstate(over="ignore"):  # values beyond float32 are counted just below
         image32 = image.astype(np.float32)
-    over = ~np.isfinite(image32) | (image32 > np.finfo(np.float32).max)
-    result_stats["non_finite_pixels"] = int(np.count_nonzero(over.any(axis=-1)))
-    # (a scene whose faces are all degenerate has no polygon to index: every id is -1)
-    face_of = np.append(scene.polygons.face_id, -1)
-    face_ids = np.where(ids >= 0, face_of[np.where(ids >= 0, ids, -1)], -1)
-    return RenderResult(image32, result_stats, face_ids.astype(np.int32))
+    finite = np.isfinite(image32)  # (a value beyond float32's range became inf)
+    result_stats["non_finite_pixels"] = (
+        0 if finite.all() else int(np.count_nonzero(~finite.all(axis=-1)))
+    )
+    # Internal polygon index to the face's input number; -1 (no polygon) indexes the -1 put
+    # last (so a scene whose faces are all degenerate, every id -1, needs no special case).
+    face_of = np.append(scene.polygons.face_id, -1).astype(np.int32)
+    return RenderResult(image32, result_stats, face_of[ids])
 
 
 def _run(scene, algorithm, mesh, stats, monitor, search, pool, options):

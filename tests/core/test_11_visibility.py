@@ -4,8 +4,8 @@ interpenetrate, where the paper's order by distance is wrong."""
 import numpy as np
 from scenekit import material, scene
 
-from raytree_core import culling, load_scene
-from raytree_core.primary import _line_spans, primary_visibility
+from raytree_core import culling, load_scene, primary
+from raytree_core.primary import _expand, _line_ranges, primary_visibility
 
 
 def crossing_pair(visibility):
@@ -70,7 +70,24 @@ def test_01_nearest_polygon_wins_at_every_pixel():
     np.testing.assert_allclose(depth.ravel()[seen], best_t[seen], rtol=1e-12)
 
 
-def test_02_paper_order_lets_the_nearer_centroid_win_everywhere():
+def test_02_nearest_wins_when_the_polygons_of_a_band_come_in_several_groups(monkeypatch):
+    """A band whose pairs exceed the budget is done group by group: a later group's polygon
+    must beat the winner so far only where it is nearer. With a budget of a few pairs every
+    line is a band and every polygon a group of its own."""
+    monkeypatch.setattr(primary, "PAIR_BUDGET", 8)
+    s = crossing_pair("nearest")
+    ids, depth = primary_visibility(s)
+    best = np.full(ids.size, -1)
+    best_t = np.full(ids.size, np.inf)
+    for p, (inside, t) in enumerate(analytic(s)):
+        closer = inside & (t < best_t)
+        best[closer], best_t[closer] = p, t[closer]
+    np.testing.assert_array_equal(ids.ravel(), best)
+    seen = best >= 0
+    np.testing.assert_allclose(depth.ravel()[seen], best_t[seen], rtol=1e-12)
+
+
+def test_03_paper_order_lets_the_nearer_centroid_win_everywhere():
     s = crossing_pair("paper")
     ids, _ = primary_visibility(s)
     (in_a, _), (in_b, _) = analytic(s)
@@ -82,10 +99,11 @@ def test_02_paper_order_lets_the_nearer_centroid_win_everywhere():
     assert (ids != nearest).sum() > 20
 
 
-def test_03_line_spans_never_contradict_test_d(rng):
-    """The shortcut of primary visibility (primary._line_spans) decides a pixel only where test
-    d, exact, would decide it the same way; the rest it leaves to test d. Random triangles,
-    convex and concave (arrow-shaped) polygons, every pixel of their envelopes."""
+def test_04_line_ranges_never_contradict_test_d(rng):
+    """The shortcut of primary visibility (primary._line_ranges) calls a pixel inside only where
+    test d, exact, finds it inside, and leaves out (makes no pair for) only pixels test d finds
+    outside; the rest it leaves to test d. Random triangles, convex and concave (arrow-shaped)
+    polygons, every pixel of their envelopes."""
     meshes = []
     for k in range(40):
         c = rng.uniform(-2, 2, size=3) * [1, 0.3, 1]
@@ -112,17 +130,29 @@ def test_03_line_spans_never_contradict_test_d(rng):
     polys, cam = s.polygons, s.camera
     front, screen = cam.screen_vertices(polys)
     r0, r1, c0, c1 = cam.envelopes(polys)
-    poly, row, col = [], [], []
+    lp, lr = [], []
     for p in np.nonzero(front & (r1 >= r0))[0]:
-        rr, cc = np.mgrid[r0[p] : r1[p] + 1, c0[p] : c1[p] + 1]
-        poly.append(np.full(rr.size, p))
-        row.append(rr.ravel())
-        col.append(cc.ravel())
-    poly, row, col = (np.concatenate(a) for a in (poly, row, col))
-    sure_in, unsure = _line_spans(polys, screen, poly, row, col)
-    exact = culling.test_d_inside_screen(polys, screen, poly, row, col)
-    sure_out = ~sure_in & ~unsure
+        lr.append(np.arange(r0[p], r1[p] + 1))
+        lp.append(np.full(len(lr[-1]), p))
+    lp, lr = np.concatenate(lp), np.concatenate(lr)
+    inner, edge = _line_ranges(polys, screen, lp, lr, c0[lp], c1[lp])
+    W = cam.width
+    key = lp.astype(np.int64) * cam.height * W + lr * W  # (polygon, line) -> pixel keys
+
+    def keys(ranges):
+        line, col = _expand(*ranges)
+        return key[line] + col
+
+    k_in, k_edge = keys(inner), keys(edge)
+    assert len(np.intersect1d(k_in, k_edge)) == 0 and len(np.unique(k_edge)) == len(k_edge)
+    # every pixel of every envelope line, and what test d says of it
+    line = np.repeat(np.arange(len(lp)), c1[lp] - c0[lp] + 1)
+    col = np.concatenate([np.arange(c0[p], c1[p] + 1) for p in lp])
+    exact = culling.test_d_inside_screen(polys, screen, lp[line], lr[line], col)
+    k_all = key[line] + col
+    sure_in = np.isin(k_all, k_in)
+    left_out = ~sure_in & ~np.isin(k_all, k_edge)
     assert exact[sure_in].all()
-    assert not exact[sure_out].any()
-    # and it is a shortcut: most pairs are decided without test d
-    assert unsure.mean() < 0.5 and sure_in.sum() > 0.2 * exact.sum()
+    assert not exact[left_out].any()
+    # and it is a shortcut: most pixels are decided without test d
+    assert len(k_edge) < 0.5 * len(k_all) and sure_in.sum() > 0.2 * exact.sum()

@@ -5,7 +5,7 @@ import pytest
 from scenekit import material, point_light, quad, scene
 
 from raytree_core import render
-from raytree_core.algorithm_b import DEFAULT_TOLERANCE, blend
+from raytree_core.algorithm_b import DEFAULT_TOLERANCE, blend, blend_cells
 
 
 def test_01_blend_formula_on_one_cell():
@@ -15,6 +15,30 @@ def test_01_blend_formula_on_one_cell():
     np.testing.assert_array_equal(blend(c1, c2, c3, c4, 0.25, 0.5), [0.5, 0.25, 0.5])
     for (u, w), c in {(0, 0): c1, (1, 0): c2, (0, 1): c3, (1, 1): c4}.items():
         np.testing.assert_array_equal(blend(c1, c2, c3, c4, u, w), c)
+
+
+def test_01b_every_pixel_of_a_cell_gets_the_blend_formula_exactly(rng):
+    """blend_cells (all pixels at once, in two steps) gives the numbers of blend, the paper's
+    formula, bit for bit: on random cells of every shape, one pixel wide or high included."""
+    cells, cell, dy, dx = [], [], [], []
+    for k, (h, w) in enumerate([(4, 4), (1, 4), (4, 1), (1, 1), (3, 5), (2, 2), (7, 3)]):
+        cells.append([0, 10, 10 + h - 1, 20, 20 + w - 1])
+        yy, xx = np.mgrid[0:h, 0:w]
+        cell += [k] * (h * w)
+        dy += list(yy.ravel())
+        dx += list(xx.ravel())
+    cells, cell, dy, dx = (np.array(a) for a in (cells, cell, dy, dx))
+    colour = rng.uniform(0, 2, size=(4, len(cells), 3))
+    got = blend_cells(colour, cells, cell, (dy, dx)).T
+    span_y = cells[cell, 2] - cells[cell, 1]
+    span_x = cells[cell, 4] - cells[cell, 3]
+    u = np.where(span_x > 0, dx / np.maximum(span_x, 1), 0.0)
+    w = np.where(span_y > 0, dy / np.maximum(span_y, 1), 0.0)
+    c1, c2, c3, c4 = colour[:, cell]
+    np.testing.assert_array_equal(got, blend(c1, c2, c3, c4, u, w))
+    # a corner pixel is its corner's colour
+    corner = (dx == 0) & (dy == 0)
+    np.testing.assert_array_equal(got[corner], colour[0, cell[corner]])
 
 
 WALL = quad("wall", [(-50, 5, -50), (50, 5, -50), (50, 5, 50), (-50, 5, 50)])
