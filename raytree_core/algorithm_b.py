@@ -218,17 +218,18 @@ def render_b(
         col[m], sig[m], ok[m] = corners.lookup(np.tile(cp, 4)[m], corner_pix.ravel()[m])
         col, sig = col.reshape(4, nc, 3), sig.reshape(4, nc)
         ok = ok.reshape(4, nc).all(axis=0)
-        # A corner no pixel is blended from is not traced; it takes the values of one that is,
-        # so that it never makes adaptive B split a cell.
-        first = need.argmax(axis=0)
-        col = np.where(need[..., None], col, col[first, np.arange(nc)][None])
-        sig = np.where(need, sig, sig[first, np.arange(nc)][None])
         # Cells with a corner whose plane is not in front of the eye: their pixels exactly.
         bad_cell = ~ok
         if bad_cell.any():
             exact |= bad_cell[pix_cell]
+        # A corner no pixel is blended from is not traced (its weight is 0 at every pixel, and
+        # its colour 0). For adaptive B it takes the values of a corner that is traced, so
+        # that it never makes a cell split.
         if not adaptive:
             break
+        first = need.argmax(axis=0)
+        col = np.where(need[..., None], col, col[first, np.arange(nc)][None])
+        sig = np.where(need, sig, sig[first, np.arange(nc)][None])
         big = (y1 - y0 > 1) | (x1 - x0 > 1)
         spread = (col.max(axis=0) - col.min(axis=0)).max(axis=1)
         disagree = (sig != sig[0]).any(axis=0) | (spread > tolerance)
