@@ -1,10 +1,13 @@
 """Primary rays only where there is a polygon (section 3.1.1), found line by line through the
 polygons' screen envelopes.
 
-For each band of screen lines, the polygons whose envelopes hold those lines are found; each
-pixel of each such envelope is tested for containment (the paper's test d, in ray space, so that
-pixels on an edge shared by two polygons belong to exactly one). No search over all polygons is
-made for a pixel: only the polygons whose envelope holds it are tested.
+For each band of screen lines, the polygons whose envelopes hold those lines are found, and on
+each of their lines the pixels inside the polygon: by the line's crossings with the polygon's
+edges where that is certain, by the paper's test d (watertight, so that pixels on an edge shared
+by two polygons belong to exactly one) near the crossings. No search over all polygons is made
+for a pixel: only the polygons whose envelope holds it are tested. A pixel that one polygon
+alone holds takes it with no distance computed; only where several polygons hold a pixel are
+their distances compared.
 
 The paper takes the first polygon in a list sorted by distance to the observer. That is wrong for
 interpenetrating polygons and for cyclic overlaps, so by default the polygon seen at a pixel is
