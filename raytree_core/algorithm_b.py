@@ -201,6 +201,9 @@ def render_b(
     p = ids.ravel()[pix].astype(small)
     rows, cols = np.divmod(pix, small(W))
     r0, r1, c0, c1 = (e.astype(small) for e in cam.envelopes(scene.polygons))
+    # A cell never reaches past its polygon's envelope, so a mesh larger than the image makes
+    # the same cells as one the image's size (and stays within the pixels' integer type).
+    n = min(n, max(H, W))
     cells, pix_cell, offset = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n)
     corners = _Corners(scene, ids, stats, monitor, search, pool, reuse=adaptive)
     exact = np.zeros(len(pix), dtype=bool)  # pixels traced one by one

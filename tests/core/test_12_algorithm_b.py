@@ -155,3 +155,17 @@ def test_05_mesh_one_is_algorithm_a_and_bad_mesh_is_refused():
     for bad in (0, -2, 2.5, True):
         with pytest.raises(ValueError, match="mesh"):
             render(spec, "B", mesh=bad)
+
+
+@pytest.mark.parametrize("algorithm", ["B", "B-adaptive"])
+def test_06_a_mesh_larger_than_the_image_is_one_cell_per_polygon(algorithm):
+    """Cells are cut at their polygon's envelope, so any mesh at least the image's size makes
+    one cell per polygon: a huge n (past 32-bit integers) gives that same image."""
+    spec = shadow_scene()
+    side = max(spec["camera"]["width"], spec["camera"]["height"])
+    whole = render(spec, algorithm, mesh=side)
+    huge = render(spec, algorithm, mesh=10**12)
+    np.testing.assert_array_equal(huge.image, whole.image)
+    assert huge.stats["rays"] == whole.stats["rays"]
+    if algorithm == "B":  # (adaptive B splits the one cell where its corners disagree)
+        assert whole.stats["cells"] == len(np.unique(whole.polygon_ids[whole.polygon_ids >= 0]))
