@@ -25,16 +25,6 @@ from .scene import Scene, load_scene
 DEFAULT_SIZES = (2, 3, 4, 5, 6, 7, 8)
 
 
-def _timed(scene, algorithm, mesh, repeats):
-    """The render and its best wall time over ``repeats`` runs (the least disturbed one)."""
-    best, result = np.inf, None
-    for _ in range(max(1, repeats)):
-        t0 = time.perf_counter()
-        result = render(scene, algorithm=algorithm, mesh=mesh)
-        best = min(best, time.perf_counter() - t0)
-    return result, best
-
-
 def heat_map(diff: np.ndarray, scale: float) -> np.ndarray:
     """|difference| (H, W) as an 8-bit RGB heat map: black (0) to red, yellow, white (scale),
     on a square-root scale, so that differences a hundredth of the largest still show (at a
@@ -96,26 +86,33 @@ def compare_mesh_sizes(
         if n < 1:
             raise ValueError(f"mesh sizes must be >= 1, got {n}")
     runs = [("B", n) for n in sizes] + ([("B-adaptive", n) for n in sizes] if adaptive else [])
-    total = 1 + len(runs)
+    configs = [("A", 1)] + runs
+    rounds = max(1, int(repeats))
+    total = rounds * len(configs)
 
     def step(k, what):
         if progress is not None:
             progress(k / total, what)
 
-    step(0, "A")
-    ref, t_ref = _timed(scene, "A", 1, repeats)
+    # Each render's time is its best over ``repeats`` runs, taken in rounds (A, every B, then
+    # again): a slow spell of the machine then touches every render alike instead of all the
+    # runs of one, so the ratios between them hold steadier. The images of the first round
+    # are the ones compared (the renders are deterministic).
+    first, best = {}, {}
+    for r in range(rounds):
+        for k, (alg, n) in enumerate(configs):
+            step(r * len(configs) + k, f"{alg} n={n}" + (f", run {r + 1}" if rounds > 1 else ""))
+            t0 = time.perf_counter()
+            res = render(scene, algorithm=alg, mesh=n)
+            best[alg, n] = min(best.get((alg, n), np.inf), time.perf_counter() - t0)
+            if r == 0:
+                first[alg, n] = res
+                if on_result is not None:
+                    on_result(alg, n, res)
+    ref, t_ref = first["A", 1], best["A", 1]
     band = silhouette_band(ref.polygon_ids)
-    records = [_record("A", 1, ref, t_ref, ref, t_ref, band)]
-    if on_result is not None:
-        on_result("A", 1, ref)
-    images = {}
-    for k, (alg, n) in enumerate(runs, start=1):
-        step(k, f"{alg} n={n}")
-        res, t = _timed(scene, alg, n, repeats)
-        records.append(_record(alg, n, res, t, ref, t_ref, band))
-        images[(alg, n)] = res.image
-        if on_result is not None:
-            on_result(alg, n, res)
+    records = [_record(alg, n, first[alg, n], best[alg, n], ref, t_ref, band) for alg, n in configs]
+    images = {key: first[key].image for key in runs}
     t1_mesh = table1_mesh if ("B", table1_mesh) in images else (sizes[0] if sizes else None)
     table1 = []
     if t1_mesh is not None:

@@ -124,6 +124,30 @@ def test_06_comparison_records_and_report(tmp_path):
         assert p["difference_pct"] == pytest.approx(expected)
 
 
+def test_06b_repeats_run_in_rounds_and_report_each_render_once():
+    """With repeats, every render runs that many times, in rounds; each is reported (to
+    on_result) once, with its first image, and progress only moves forward, to 1."""
+    seen, fractions = [], []
+    res = compare_mesh_sizes(
+        _lit_floor(),
+        sizes=[2, 4],
+        adaptive=False,
+        repeats=2,
+        on_result=lambda alg, n, result: seen.append((alg, n)),
+        progress=lambda f, what: fractions.append((f, what)),
+    )
+    assert seen == [("A", 1), ("B", 2), ("B", 4)]
+    runs = [what for f, what in fractions if what != "done"]
+    assert runs == ["A n=1, run 1", "B n=2, run 1", "B n=4, run 1"] + [
+        "A n=1, run 2",
+        "B n=2, run 2",
+        "B n=4, run 2",
+    ]
+    values = [f for f, _ in fractions]
+    assert values == sorted(values) and values[-1] == 1 and values[0] == 0
+    assert res["repeats"] == 2 and len(res["records"]) == 3
+
+
 def test_07_script_refuses_bad_sizes_with_one_line(tmp_path):
     path = tmp_path / "s.json"
     path.write_text(json.dumps(_lit_floor(8, 6)))
