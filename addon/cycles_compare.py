@@ -4,14 +4,14 @@
 ``bpy.ops.raytree.compare_cycles``, and scripts/compare_cycles.py) does, in this order:
 
 1. exports the scene twice, as the paper's model and as the calibrated one (Cycles' units,
-   raytree_core/calibrated.py), and renders both with Algorithms A and B (n = 4);
+   raytree_core/shading/calibrated.py), and renders both with Algorithms A and B (n = 4);
 2. sets Cycles up to be comparable (``comparable_settings``: CPU, radius-0 lamps, no diffuse
    bounces, glossy/transmission/transparent bounces = tree depth - 1, no clamping, a 0.01 px
    box filter so that every sample goes through the pixel's centre like RayTree's ray, Standard
    view, exposure 0, no denoising, fixed seed) and renders a converged reference and one image
    per sample count, each read back as linear floats from an EXR;
 3. restores every setting it changed (``SettingsGuard``), even after an error;
-4. measures each render against the reference (raytree_core.metrics, with and without a
+4. measures each render against the reference (raytree_core.analysis.metrics, with and without a
    1-pixel band around silhouettes) and writes results.json, report.md, error_vs_time.png
    (when matplotlib is there), side_by_side.png and difference.png; in Blender, the images
    "RayTree vs Cycles" and "RayTree - Cycles difference".
@@ -43,9 +43,9 @@ MESH = 4  # Algorithm B's n in the comparison
 SIDE_BY_SIDE_IMAGE = "RayTree vs Cycles"
 DIFFERENCE_IMAGE = "RayTree - Cycles difference"
 # The core's submodules (the vendored copy in an installed add-on, the checkout's otherwise).
-metrics = importlib.import_module(core.__name__ + ".metrics")
-imageio = importlib.import_module(core.__name__ + ".imageio")
-heat_map = importlib.import_module(core.__name__ + ".compare").heat_map
+metrics = importlib.import_module(core.__name__ + ".analysis.metrics")
+imageio = importlib.import_module(core.__name__ + ".io.imageio")
+heat_map = importlib.import_module(core.__name__ + ".analysis.compare").heat_map
 SUMMARY_KEY = "last_cycles_compare"  # scene.raytree[...]: the numbers the panel shows
 TARGET_REL_MSE = 0.01
 

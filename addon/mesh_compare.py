@@ -1,6 +1,6 @@
 """The "Compare mesh sizes" button: A, then B and B-adaptive for n = 2..8, error against time.
 
-The work is the core's (``raytree_core.compare.compare_mesh_sizes``, the function behind
+The work is the core's (``raytree_core.analysis.compare.compare_mesh_sizes``, the function behind
 scripts/compare_mesh_sizes.py), so the report files are the ones that script writes: results.json,
 report.md, a difference heat map per render and, when matplotlib is importable in Blender's
 Python, error_vs_time.png. The add-on adds an image per render in bpy.data.images ("RayTree A",
@@ -21,7 +21,7 @@ from .props import ENUM_ALGORITHM, image_name
 from .rendering import RenderFailed, prepare, write_own_image
 
 # The core's comparison module, beside the core package the add-on uses (vendored or not).
-compare = import_module(core.__name__ + ".compare")
+compare = import_module(core.__name__ + ".analysis.compare")
 
 
 def parse_sizes(text):

@@ -51,7 +51,7 @@ def scene_json_text(data):
 def write_text_atomic(path, text):
     """Write to a temporary file beside ``path`` and rename (the core's writer): never a
     half-written file."""
-    import_module(core.__name__ + ".imageio").write_text(path, text)
+    import_module(core.__name__ + ".io.imageio").write_text(path, text)
 
 
 def _store_last(context, name, stats):

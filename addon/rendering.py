@@ -41,7 +41,7 @@ def prepare(depsgraph, warnings):
 def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1):
     """core.render with RayTree's cancel flag and progress hooks; the algorithm as the enum
     identifier ('A', 'B', 'B_ADAPTIVE'). ``workers`` > 1 renders on that many worker
-    processes (plain Python processes: the core never needs bpy, raytree_core/parallel.py)."""
+    processes (plain Python processes: the core never needs bpy, algorithms/parallel.py)."""
 
     def on_progress(fraction, phase):
         if progress is not None:

@@ -4,9 +4,9 @@ This package never imports bpy: a scene crosses into it only as the scene contra
 or a dict, docs/scene-format.md), so every scene renders and tests without Blender.
 """
 
+from .algorithms.render import ALGORITHMS, RenderResult, render
 from .errors import RenderCancelled, SceneError, WorkerError
-from .render import ALGORITHMS, RenderResult, render
-from .scene import Scene, load_scene
+from .geometry.scene import Scene, load_scene
 
 __version__ = "0.1.0"
 __all__ = [

@@ -40,11 +40,11 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from raytree_core import load_scene, render  # noqa: E402
-from raytree_core.cli import OneLineParser  # noqa: E402
-from raytree_core.culling import CullingCounters  # noqa: E402
-from raytree_core.intersect import BruteForce  # noqa: E402
-from raytree_core.octree import MIN_POLYGONS, Octree  # noqa: E402
-from raytree_core.rays import Rays  # noqa: E402
+from raytree_core.accel.brute_force import BruteForce  # noqa: E402
+from raytree_core.accel.culling import CullingCounters  # noqa: E402
+from raytree_core.accel.octree import MIN_POLYGONS, Octree  # noqa: E402
+from raytree_core.geometry.rays import Rays  # noqa: E402
+from raytree_core.io.cli import OneLineParser  # noqa: E402
 
 NEVER = 1 << 62  # octree_min_polygons that builds no tree: C as A
 

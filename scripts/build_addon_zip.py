@@ -61,7 +61,7 @@ def build(out):
 def main(argv=None):
     if REPO not in sys.path:
         sys.path.insert(0, REPO)
-    from raytree_core.cli import OneLineParser
+    from raytree_core.io.cli import OneLineParser
 
     p = OneLineParser(description=__doc__.split("\n")[0])
     p.add_argument("--out", default=os.path.join(REPO, "dist", f"{PACKAGE}-{version()}.zip"))

@@ -15,8 +15,8 @@ import sys
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from raytree_core import SceneError, load_scene  # noqa: E402
-from raytree_core.cli import OneLineParser  # noqa: E402
-from raytree_core.compare import DEFAULT_SIZES, compare_mesh_sizes  # noqa: E402
+from raytree_core.analysis.compare import DEFAULT_SIZES, compare_mesh_sizes  # noqa: E402
+from raytree_core.io.cli import OneLineParser  # noqa: E402
 
 
 def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:

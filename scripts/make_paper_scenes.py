@@ -177,7 +177,7 @@ def _mean(pts):
 
 def _outward(verts, faces):
     """Winds every face of a convex solid so that its normal (right-handed) points outwards:
-    refraction enters where the normal points from (raytree_core/raytree.py)."""
+    refraction enters where the normal points from (raytree_core/algorithms/raytree.py)."""
     centre = _mean(verts)
     out = []
     for f in faces:
@@ -566,7 +566,7 @@ def primary_rays(scene: dict) -> int:
     import numpy as np
 
     from raytree_core import load_scene
-    from raytree_core.primary import primary_visibility
+    from raytree_core.algorithms.primary import primary_visibility
 
     ids, _ = primary_visibility(load_scene(scene))
     return int(np.count_nonzero(ids >= 0))
@@ -757,13 +757,13 @@ def _scene_list(text: str) -> list[int]:
 
 def write_json(scene: dict, path: str) -> None:
     """Through a temporary file beside ``path`` (the core's writer): never a half-written scene."""
-    from raytree_core.imageio import write_text
+    from raytree_core.io.imageio import write_text
 
     write_text(path, json.dumps(scene, indent=1) + "\n")
 
 
 def main(argv=None) -> int:
-    from raytree_core.cli import OneLineParser
+    from raytree_core.io.cli import OneLineParser
 
     p = OneLineParser(
         description="Build the eight scenes of the paper's Table 3 (JSON and .blend)."

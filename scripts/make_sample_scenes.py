@@ -161,7 +161,7 @@ def main(argv=None) -> int:
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     if repo not in sys.path:
         sys.path.insert(0, repo)
-    from raytree_core.cli import OneLineParser
+    from raytree_core.io.cli import OneLineParser
 
     p = OneLineParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=OUT)

@@ -32,8 +32,8 @@ if REPO not in sys.path:
 import numpy as np  # noqa: E402
 
 from raytree_core import SceneError, load_scene, render  # noqa: E402
-from raytree_core.cli import OneLineParser  # noqa: E402
-from raytree_core.imageio import write_array, write_image, write_text  # noqa: E402
+from raytree_core.io.cli import OneLineParser  # noqa: E402
+from raytree_core.io.imageio import write_array, write_image, write_text  # noqa: E402
 
 DEFAULT_SCENES_DIR = os.path.join(REPO, "blend_samples")
 DEFAULT_OUT = os.path.join(REPO, "out", "paper_tables")
@@ -243,7 +243,7 @@ def table2(row: dict) -> list[dict]:
 
 
 def table1(k: int, runs: dict) -> dict:
-    from raytree_core.primary import primary_visibility
+    from raytree_core.algorithms.primary import primary_visibility
 
     scene = runs["scene"]
     ids, _ = primary_visibility(scene)

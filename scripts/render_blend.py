@@ -136,7 +136,7 @@ def main():
         return 1
     from importlib import import_module
 
-    imageio = import_module(core.__name__ + ".imageio")
+    imageio = import_module(core.__name__ + ".io.imageio")
     result = last["result"]
     for text in last.get("warnings", []):
         print(f"{PROG}: warning: {text}", file=sys.stderr)

@@ -166,7 +166,7 @@ def addon_zip(tmp_path_factory):
 
     names = zipfile.ZipFile(out).namelist()
     assert "raytree/__init__.py" in names and "raytree/blender_manifest.toml" in names
-    assert "raytree/raytree_core/render.py" in names, "the core is vendored"
+    assert "raytree/raytree_core/algorithms/render.py" in names, "the core is vendored"
     assert not [n for n in names if "__pycache__" in n]
     return out
 

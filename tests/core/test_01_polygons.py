@@ -5,7 +5,7 @@ import pytest
 from scenekit import material, quad, scene
 
 from raytree_core import load_scene
-from raytree_core.polygons import Polygons
+from raytree_core.geometry.polygons import Polygons
 
 
 def polys(*faces_vertices):

@@ -4,8 +4,8 @@ import numpy as np
 from scenekit import material, quad, scene
 
 from raytree_core import load_scene
-from raytree_core.camera import Camera
-from raytree_core.primary import primary_visibility
+from raytree_core.algorithms.primary import primary_visibility
+from raytree_core.geometry.camera import Camera
 
 
 def test_01_pixel_ray_follows_the_contract():

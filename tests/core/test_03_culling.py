@@ -5,10 +5,10 @@ import numpy as np
 from scenekit import material, scene
 
 from raytree_core import load_scene
-from raytree_core.culling import CullingCounters
-from raytree_core.intersect import candidate_hits, intersect
-from raytree_core.polygons import Polygons
-from raytree_core.rays import Rays
+from raytree_core.accel.brute_force import candidate_hits, intersect
+from raytree_core.accel.culling import CullingCounters
+from raytree_core.geometry.polygons import Polygons
+from raytree_core.geometry.rays import Rays
 
 
 def random_polygon(rng, centre, size):
@@ -133,7 +133,7 @@ def test_04_shadow_segment_stops_at_the_light():
             [material()],
         )
     )
-    from raytree_core.intersect import transmittance
+    from raytree_core.accel.brute_force import transmittance
 
     rays = Rays.make(np.zeros((2, 3)), np.array([[0, 0, 1.0], [0, 0, 1.0]]), tmax=[4.0, 6.0])
     S = transmittance(rays, s.polygons, np.zeros(1), CullingCounters())

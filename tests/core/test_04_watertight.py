@@ -2,10 +2,10 @@
 
 import numpy as np
 
-from raytree_core.culling import CullingCounters
-from raytree_core.intersect import candidate_hits
-from raytree_core.polygons import Polygons
-from raytree_core.rays import Rays
+from raytree_core.accel.brute_force import candidate_hits
+from raytree_core.accel.culling import CullingCounters
+from raytree_core.geometry.polygons import Polygons
+from raytree_core.geometry.rays import Rays
 
 
 def grid_mesh(n=6, size=1.0):

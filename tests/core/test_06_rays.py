@@ -3,7 +3,7 @@ reflection."""
 
 import numpy as np
 
-from raytree_core.rays import basis, reflect, refract
+from raytree_core.geometry.rays import basis, reflect, refract
 
 
 def incoming(theta):

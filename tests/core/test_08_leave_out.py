@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scenekit import material, point_light, quad, scene
 
-import raytree_core.lights as lights_module
+import raytree_core.shading.lights as lights_module
 from raytree_core import render
 
 FLOOR = quad("floor", [(-5, -5, 0), (5, -5, 0), (5, 5, 0), (-5, 5, 0)])

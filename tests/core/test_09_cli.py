@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scenekit import material, point_light, quad, scene
 
-from raytree_core.imageio import read_png
+from raytree_core.io.imageio import read_png
 
 GOOD = scene(
     [quad("floor", [(-5, -5, 0), (5, -5, 0), (5, 5, 0), (-5, 5, 0)])],

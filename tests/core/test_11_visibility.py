@@ -4,8 +4,10 @@ interpenetrate, where the paper's order by distance is wrong."""
 import numpy as np
 from scenekit import material, scene
 
-from raytree_core import culling, load_scene, primary
-from raytree_core.primary import _expand, _line_ranges, primary_visibility
+from raytree_core import load_scene
+from raytree_core.accel import culling
+from raytree_core.algorithms import primary
+from raytree_core.algorithms.primary import _expand, _line_ranges, primary_visibility
 
 
 def crossing_pair(visibility):

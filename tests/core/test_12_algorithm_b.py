@@ -5,7 +5,7 @@ import pytest
 from scenekit import material, point_light, quad, scene
 
 from raytree_core import render
-from raytree_core.algorithm_b import DEFAULT_TOLERANCE, blend, blend_cells
+from raytree_core.algorithms.algorithm_b import DEFAULT_TOLERANCE, blend, blend_cells
 
 
 def test_01_blend_formula_on_one_cell():

@@ -14,11 +14,11 @@ import pytest
 from scenekit import material, point_light, quad, scene
 
 from raytree_core import load_scene, render
-from raytree_core.culling import CullingCounters
-from raytree_core.intersect import BruteForce
-from raytree_core.octree import MIN_POLYGONS, Octree, make_search, polygon_boxes
-from raytree_core.polygons import Polygons
-from raytree_core.rays import Rays
+from raytree_core.accel.brute_force import BruteForce
+from raytree_core.accel.culling import CullingCounters
+from raytree_core.accel.octree import MIN_POLYGONS, Octree, make_search, polygon_boxes
+from raytree_core.geometry.polygons import Polygons
+from raytree_core.geometry.rays import Rays
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SAMPLES = sorted(glob.glob(os.path.join(ROOT, "blend_samples", "*.json")))

@@ -13,10 +13,10 @@ import pytest
 from scenekit import material, point_light, quad, scene
 
 from raytree_core import RenderCancelled, load_scene, render
-from raytree_core.intersect import BruteForce
-from raytree_core.parallel import WorkerError, WorkerPool, python_executable
-from raytree_core.primary import PAIR_BUDGET
-from raytree_core.stats import RenderStats
+from raytree_core.accel.brute_force import BruteForce
+from raytree_core.algorithms.parallel import WorkerError, WorkerPool, python_executable
+from raytree_core.algorithms.primary import PAIR_BUDGET
+from raytree_core.algorithms.stats import RenderStats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 

@@ -10,8 +10,8 @@ import pytest
 from scenekit import material, point_light, quad, scene
 
 from raytree_core import load_scene
-from raytree_core.compare import compare_mesh_sizes, heat_map, table1_pixels
-from raytree_core.metrics import image_errors, silhouette_band
+from raytree_core.analysis.compare import compare_mesh_sizes, heat_map, table1_pixels
+from raytree_core.analysis.metrics import image_errors, silhouette_band
 
 
 def test_01_one_pixel_off_by_a_tenth():

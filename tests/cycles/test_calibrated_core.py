@@ -17,7 +17,7 @@ import pytest
 import scenekit as sk
 
 from raytree_core import load_scene, render
-from raytree_core.calibrated import fresnel_dielectric
+from raytree_core.shading.calibrated import fresnel_dielectric
 
 FOV = math.degrees(2 * math.atan(0.6))
 ALBEDO = 0.5

@@ -94,7 +94,7 @@ def test_primary_rays_within_5_percent_of_the_paper():
     """A shoots one primary ray per pixel where a polygon is seen: at 1024 x 768 that count is
     within 5% of the paper's for every scene."""
     from raytree_core import load_scene
-    from raytree_core.primary import primary_visibility
+    from raytree_core.algorithms.primary import primary_visibility
 
     for k, (_, _, _, rays_a) in PAPER.items():
         ids, _ = primary_visibility(load_scene(scene_json(k)))
@@ -229,7 +229,7 @@ def _ray(cam: dict, rows, cols, W: int, H: int) -> np.ndarray:
 
 
 def expected_b_rays(data: dict, ids: np.ndarray, n: int) -> int:
-    """B's primary rays from the cell definition (raytree_core/algorithm_b.py's docstring):
+    """B's primary rays from the cell definition (algorithm_b.py's docstring):
     each polygon's cells are n x n pixels from its envelope's first line and column (the
     envelope: its projected bounding box widened by one pixel, cut at the image); a cell holding
     a pixel where the polygon is seen shoots one ray per distinct corner pixel (a cell cut to

@@ -24,10 +24,10 @@ from stabkit import (
     scene,
 )
 
-from raytree_core.culling import CullingCounters
-from raytree_core.intersect import BruteForce
-from raytree_core.polygons import Polygons
-from raytree_core.rays import Rays
+from raytree_core.accel.brute_force import BruteForce
+from raytree_core.accel.culling import CullingCounters
+from raytree_core.geometry.polygons import Polygons
+from raytree_core.geometry.rays import Rays
 
 SCALES = (1e-6, 1.0, 1e6)
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from stabkit import ALGORITHMS, material, mesh, render, scene
 
-from raytree_core.culling import CullingCounters
-from raytree_core.intersect import BruteForce
-from raytree_core.polygons import Polygons
-from raytree_core.rays import Rays
+from raytree_core.accel.brute_force import BruteForce
+from raytree_core.accel.culling import CullingCounters
+from raytree_core.geometry.polygons import Polygons
+from raytree_core.geometry.rays import Rays
 
 
 def icosphere(levels=2):

@@ -24,7 +24,7 @@ from stabkit import (
     scene,
 )
 
-from raytree_core.rays import refract
+from raytree_core.geometry.rays import refract
 
 CELL = 0.25  # checker cell of the wall
 WHITE, BLUE = (1.0, 1.0, 1.0), (0.1, 0.2, 0.9)

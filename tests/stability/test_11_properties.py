@@ -13,10 +13,10 @@ from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from stabkit import exact_even_odd
 
-from raytree_core.culling import CullingCounters, cross_sign, crossing_inside
-from raytree_core.intersect import candidate_hits
-from raytree_core.polygons import Polygons
-from raytree_core.rays import Rays
+from raytree_core.accel.brute_force import candidate_hits
+from raytree_core.accel.culling import CullingCounters, cross_sign, crossing_inside
+from raytree_core.geometry.polygons import Polygons
+from raytree_core.geometry.rays import Rays
 
 FAST = settings(max_examples=60, deadline=None, derandomize=True)
 

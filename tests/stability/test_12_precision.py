@@ -6,7 +6,7 @@ import numpy as np
 from stabkit import material, mesh, point_light, quad, render, scene
 
 import raytree_core
-from raytree_core.rays import Rays
+from raytree_core.geometry.rays import Rays
 
 
 def test_01_geometry_rays_and_camera_are_float64_and_the_image_float32():

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.rays import Rays, basis
 from .culling import (
     EPS,
     CullingCounters,
@@ -20,7 +21,6 @@ from .culling import (
     test_c_sphere,
     test_d_inside,
 )
-from .rays import Rays, basis
 
 # Ray-polygon pairs per block of the brute-force search: the (rays x polygons) arrays of a block
 # (512 KiB each) stay in a core's L2 cache. Measured (docs/performance.md): 1 << 16 grows

@@ -15,9 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import SceneError
+from ..shading.lights import Light
 from .camera import Camera
-from .errors import SceneError
-from .lights import Light
 from .polygons import Polygons
 
 FORMAT = "raytree-scene"

@@ -40,6 +40,8 @@ import time
 
 import numpy as np
 
+from ..geometry.rays import Rays, basis
+from .brute_force import nearest_per_key
 from .culling import (
     EPS,
     CullingCounters,
@@ -49,8 +51,6 @@ from .culling import (
     test_c_sphere,
     test_d_inside,
 )
-from .intersect import nearest_per_key
-from .rays import Rays, basis
 
 LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting helps)
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most
@@ -401,7 +401,7 @@ def _sorted_isin(keys, sorted_set):
 def make_search(polygons, min_polygons: int = MIN_POLYGONS):
     """The search of Algorithms C and D: an octree, or the brute force below ``min_polygons``
     (where building and walking a tree costs more than it saves)."""
-    from .intersect import BruteForce
+    from .brute_force import BruteForce
 
     if len(polygons) < max(1, min_polygons):
         return BruteForce(polygons)

@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .culling import test_d_inside, test_d_inside_screen
-from .intersect import nearest_per_key
-from .rays import EPS, basis
+from ..accel.brute_force import nearest_per_key
+from ..accel.culling import test_d_inside, test_d_inside_screen
+from ..geometry.rays import EPS, basis
 
 PAIR_BUDGET = 1 << 20  # (pixel, polygon) candidate pairs tested at once
 

@@ -45,8 +45,8 @@ from multiprocessing.connection import wait
 
 import numpy as np
 
-from .errors import RenderCancelled, WorkerError
-from .rays import Rays
+from ..errors import RenderCancelled, WorkerError
+from ..geometry.rays import Rays
 
 POLL_SECONDS = 0.05  # how often cancel() is polled while the workers run
 TILES_PER_WORKER = 16

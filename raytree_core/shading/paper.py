@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .rays import Rays
+from ..geometry.rays import Rays
 
 
 def phong(color, kd, ks, shininess, n_dot_l, r_dot_v, light):

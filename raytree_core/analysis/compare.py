@@ -17,10 +17,10 @@ import time
 
 import numpy as np
 
-from .imageio import png_bytes, write_bytes
+from ..algorithms.render import render
+from ..geometry.scene import Scene, load_scene
+from ..io.imageio import png_bytes, write_bytes
 from .metrics import image_errors, silhouette_band
-from .render import render
-from .scene import Scene, load_scene
 
 DEFAULT_SIZES = (2, 3, 4, 5, 6, 7, 8)
 

@@ -12,10 +12,10 @@ import os
 import sys
 import time
 
-from .errors import RenderCancelled, SceneError, WorkerError
+from ..algorithms.render import ALGORITHMS, render
+from ..errors import RenderCancelled, SceneError, WorkerError
+from ..geometry.scene import load_scene
 from .imageio import FORMATS, write_array, write_bytes, write_image
-from .render import ALGORITHMS, render
-from .scene import load_scene
 
 
 class OneLineParser(argparse.ArgumentParser):

@@ -27,9 +27,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .intersect import BruteForce
-from .rays import EPS, Rays, reflect, refract
-from .shading import local_colour
+from ..accel.brute_force import BruteForce
+from ..geometry.rays import EPS, Rays, reflect, refract
+from ..shading.paper import local_colour
 
 ROOT, REFLECTED, TRANSMITTED = 0, 1, 2
 _MIX = np.uint64(0x9E3779B97F4A7C15)
@@ -94,7 +94,7 @@ def trace(scene, rays: Rays, poly: np.ndarray, t: np.ndarray, stats, monitor=Non
     the same signature had trees of the same shape (adaptive B uses it).
     """
     if scene.shading == "calibrated":  # Cycles' units, no 1/D (calibrated.py, docs/cycles.md)
-        from .calibrated import trace_calibrated
+        from ..shading.calibrated import trace_calibrated
 
         return trace_calibrated(scene, rays, poly, t, stats, monitor, search)
     m = scene.materials

@@ -31,9 +31,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.rays import Rays
 from .algorithm_a import trace_pixels
 from .primary import plane_depth, visible_polygons
-from .rays import Rays
 from .raytree import trace
 
 DEFAULT_TOLERANCE = 0.02  # adaptive B: largest corner colour difference left to interpolation

@@ -48,10 +48,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .intersect import BruteForce
-from .rays import Rays, reflect, refract
-from .raytree import REFLECTED, ROOT, TRANSMITTED, Level, _mix, hit_points
-from .shading import light_through
+from ..accel.brute_force import BruteForce
+from ..algorithms.raytree import REFLECTED, ROOT, TRANSMITTED, Level, _mix, hit_points
+from ..geometry.rays import Rays, reflect, refract
+from .paper import light_through
 
 FOUR_PI = 4.0 * np.pi
 

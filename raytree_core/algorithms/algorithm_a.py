@@ -5,8 +5,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.rays import Rays
 from .primary import plane_depth, visible_polygons
-from .rays import Rays
 from .raytree import trace
 
 ROOTS_PER_CHUNK = 1 << 15  # bounds memory: the tree of a chunk holds a few times this many rays

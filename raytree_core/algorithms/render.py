@@ -6,10 +6,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..accel.brute_force import BruteForce
+from ..accel.octree import MIN_POLYGONS, make_search
+from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
-from .intersect import BruteForce
-from .octree import MIN_POLYGONS, make_search
-from .scene import Scene, load_scene
 from .stats import Monitor, RenderStats
 
 ALGORITHMS = ("A", "B", "B-adaptive", "C", "D")

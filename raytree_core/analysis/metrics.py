@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .imageio import srgb_encode
+from ..io.imageio import srgb_encode
 
 VISIBLE = 4 / 255
 

@@ -14,8 +14,8 @@ from __future__ import annotations
 import time
 from contextlib import contextmanager
 
-from .culling import CullingCounters
-from .errors import RenderCancelled
+from ..accel.culling import CullingCounters
+from ..errors import RenderCancelled
 
 PHASES = ("shooting_rays", "intersections_colour_shadows", "reflected_transmitted_contribution")
 RAY_KINDS = ("primary", "reflected", "transmitted", "shadow")

@@ -1,0 +1,1 @@
+"""Input and output: image files written atomically, the command line."""
