@@ -1,4 +1,4 @@
-"""Where the add-on finds raytree_core.
+"""Where the add-on finds raytree_core, and the parts of it the add-on uses, imported by name.
 
 The installable zip vendors the core inside the add-on package (``raytree/raytree_core``), so an
 installed add-on never depends on what happens to be on ``sys.path``. In a checkout (tests,
@@ -7,9 +7,17 @@ scripts/render_blend.py) there is no vendored copy and the repository's own pack
 
 from __future__ import annotations
 
-try:  # installed from the zip: the vendored copy (the core uses relative imports only)
-    from . import raytree_core as core  # type: ignore[attr-defined]
-except ImportError:  # a checkout of the repository, with its root on sys.path
-    import raytree_core as core  # noqa: F401
+import os
 
-__all__ = ["core"]
+if os.path.isdir(os.path.join(os.path.dirname(__file__), "raytree_core")):  # the zip's copy
+    from . import raytree_core as core
+    from .raytree_core.algorithms import table
+    from .raytree_core.analysis import compare, metrics
+    from .raytree_core.io import imageio
+else:  # a checkout of the repository, with its root on sys.path
+    import raytree_core as core
+    from raytree_core.algorithms import table
+    from raytree_core.analysis import compare, metrics
+    from raytree_core.io import imageio
+
+__all__ = ["compare", "core", "imageio", "metrics", "table"]

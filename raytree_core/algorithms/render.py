@@ -11,10 +11,10 @@ from ..accel.octree import MIN_POLYGONS, make_search
 from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
 from .stats import Monitor, RenderStats
+from .table import NAMES
+from .table import algorithm as algorithm_row
 
-ALGORITHMS = ("A", "B", "B-adaptive", "C", "D")
-# C is A and D is B with the polygons in an octree (octree.py, the paper's conclusion)
-_BASE = {"A": "A", "B": "B", "B-adaptive": "B-adaptive", "C": "A", "D": "B"}
+ALGORITHMS = NAMES
 
 
 @dataclass
@@ -44,17 +44,16 @@ def render(
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
-    if algorithm not in ALGORITHMS:
-        raise ValueError(f"unknown algorithm '{algorithm}' (one of {', '.join(ALGORITHMS)})")
+    spec = algorithm_row(algorithm)
     if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
         raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
-    if _BASE[algorithm] != "A" and (
+    if spec.needs_mesh and (
         isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1
     ):
         raise ValueError(f"mesh size must be a whole number >= 1, got {mesh!r}")
     monitor = Monitor(progress, cancel)
     stats = RenderStats(scene, algorithm)
-    if algorithm in ("C", "D"):
+    if spec.search == "octree":
         search = make_search(scene.polygons, octree_min_polygons)
     else:
         search = BruteForce(scene.polygons)
@@ -66,9 +65,9 @@ def render(
         from .parallel import WorkerPool
 
         with WorkerPool(scene, search, int(workers)) as pool:
-            image, ids = _run(scene, _BASE[algorithm], mesh, stats, monitor, search, pool, options)
+            image, ids = _run(scene, spec, mesh, stats, monitor, search, pool, options)
     else:
-        image, ids = _run(scene, _BASE[algorithm], mesh, stats, monitor, search, None, options)
+        image, ids = _run(scene, spec, mesh, stats, monitor, search, None, options)
     monitor.progress(1.0, "done")
     result_stats = stats.finish()
     if scene.warnings:
@@ -85,9 +84,9 @@ def render(
     return RenderResult(image32, result_stats, face_of[ids])
 
 
-def _run(scene, algorithm, mesh, stats, monitor, search, pool, options):
-    """The image and polygon ids of Algorithm A, B or B-adaptive with the given search."""
-    if algorithm == "A":
+def _run(scene, spec, mesh, stats, monitor, search, pool, options):
+    """The image and polygon ids of the algorithm's base (A or B) with the given search."""
+    if spec.base == "A":
         image, ids = render_a(scene, stats, monitor, search, pool=pool)
     else:
         from .algorithm_b import render_b
@@ -99,7 +98,7 @@ def _run(scene, algorithm, mesh, stats, monitor, search, pool, options):
             monitor,
             search,
             int(mesh),
-            adaptive=algorithm != "B",
+            adaptive=spec.adaptive,
             pool=pool,
             **options,
         )

@@ -12,7 +12,9 @@ import os
 import sys
 import time
 
-from ..algorithms.render import ALGORITHMS, render
+from ..algorithms.render import render
+from ..algorithms.table import NAMES as ALGORITHMS
+from ..algorithms.table import algorithm
 from ..errors import RenderCancelled, SceneError, WorkerError
 from ..geometry.scene import load_scene
 from .imageio import FORMATS, write_array, write_bytes, write_image
@@ -72,7 +74,7 @@ def main(argv=None) -> int:
     r.error = parser.error
     args = parser.parse_args(argv)
 
-    if args.algorithm not in ("A", "C") and args.mesh < 1:
+    if algorithm(args.algorithm).needs_mesh and args.mesh < 1:
         print(f"raytree: error: --mesh must be at least 1, got {args.mesh}", file=sys.stderr)
         return 2
     if args.workers < 1:
