@@ -1,0 +1,134 @@
+"""Blender scene -> the core's scene contract (version 1), read from an evaluated depsgraph.
+
+Everything here reads; nothing writes to the user's data. One ``ExportContext`` carries what
+the parts share (the scene, the warnings, the material table, the meshes and lamps met); each
+kind of data has its module: camera.py, meshes.py, materials.py, lights.py. The arithmetic of
+the mappings (materials, lamps, camera) is in addon/mapping.py, free of bpy, and documented in
+docs/addon.md; the calibrated model's keys in docs/cycles.md.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..mapping import (
+    REFERENCE_IRRADIANCE,
+    REFERENCE_POWER_W,
+    SHININESS_RANGE,
+    SUN_DISTANCE_RADII,
+    ExportError,
+    camera_fov_and_shift,
+    lamp_intensity,
+    principled_to_paper,
+    scene_sphere,
+)
+from .camera import export_camera
+from .lights import calibrated_light, light_entry, world_radiance
+from .materials import DEFAULT_MATERIAL_NAME, MaterialTable, calibrated_material, material_to_paper
+from .meshes import GEOMETRY_TYPES, MeshReader
+
+__all__ = [
+    "DEFAULT_MATERIAL_NAME",
+    "GEOMETRY_TYPES",
+    "REFERENCE_IRRADIANCE",
+    "REFERENCE_POWER_W",
+    "SHININESS_RANGE",
+    "SUN_DISTANCE_RADII",
+    "ExportContext",
+    "ExportError",
+    "calibrated_keys",
+    "calibrated_light",
+    "calibrated_material",
+    "camera_fov_and_shift",
+    "export_scene",
+    "lamp_intensity",
+    "material_to_paper",
+    "principled_to_paper",
+    "world_radiance",
+]
+
+
+@dataclass
+class ExportContext:
+    """What one export reads and collects: the warnings in the order they are met, the
+    materials in the order meshes meet them, the meshes and lamps of the rendered instances."""
+
+    depsgraph: object
+    warnings: list = field(default_factory=list)
+    materials: MaterialTable = None
+    reader: MeshReader = None
+
+    def __post_init__(self):
+        self.materials = MaterialTable(self.warnings)
+        self.reader = MeshReader(self.materials)
+
+    @property
+    def scene(self):
+        return self.depsgraph.scene
+
+    def sphere(self):
+        """(centre, radius) around the meshes read so far (a sun's distance is in radii)."""
+        return scene_sphere(self.reader.lo, self.reader.hi)
+
+
+def calibrated_keys(data, sources, lamp_objects, sun_distance, warnings=None):
+    """Adds the calibrated model's keys to an exported scene dict, in place (docs/cycles.md).
+
+    ``sources``: the Blender material of each material entry; ``lamp_objects``: the lamp object
+    of each light entry, in order.
+    """
+    warnings = [] if warnings is None else warnings
+    for entry, mat in zip(data["materials"], sources, strict=True):
+        entry.update(calibrated_material(mat, warnings))
+    for entry, obj in zip(data["lights"], lamp_objects, strict=True):
+        calibrated_light(entry, obj, sun_distance)
+    return data
+
+
+def _scene_dict(ctx, camera, lights):
+    settings = ctx.scene.raytree
+    return {
+        "format": "raytree-scene",
+        "version": 1,
+        "camera": camera,
+        "background": [float(c) for c in settings.background],
+        "ambient": [float(c) for c in settings.ambient],
+        "max_depth": int(settings.max_depth),
+        "visibility": "paper" if settings.visibility == "PAPER" else "nearest",
+        "materials": ctx.materials.entries,
+        "meshes": ctx.reader.meshes,
+        "lights": lights,
+    }
+
+
+def _make_calibrated(ctx, data, radius):
+    lamp_objects = [obj for obj, _ in ctx.reader.lamps]
+    sources = ctx.materials.sources
+    calibrated_keys(data, sources, lamp_objects, SUN_DISTANCE_RADII * radius, ctx.warnings)
+    # Cycles' world lights the scene and is seen where nothing is: the calibrated ambient
+    # and background are its radiance, not the paper's settings.
+    data["ambient"] = data["background"] = world_radiance(ctx.scene, ctx.warnings)
+    data["shading"] = "calibrated"
+
+
+def export_scene(depsgraph, warnings=None, shading=None):
+    """The scene contract dict of ``depsgraph`` (evaluated), and the warnings met on the way.
+
+    ``shading`` "calibrated" (default: the scene's ``raytree.shading`` setting where the add-on
+    has one, else "paper") also writes the calibrated model's keys (calibrated_keys).
+
+    Raises ExportError for a scene that cannot be rendered faithfully (no camera, orthographic
+    or panoramic camera, non-square pixels).
+    """
+    ctx = ExportContext(depsgraph, [] if warnings is None else warnings)
+    camera = export_camera(ctx.scene)
+    ctx.reader.read(depsgraph)
+    sphere = ctx.sphere()
+    lights = [light_entry(obj, m, ctx.warnings, sphere) for obj, m in ctx.reader.lamps]
+    ctx.materials.ensure_one()
+    data = _scene_dict(ctx, camera, lights)
+    if shading is None:
+        shading = str(getattr(ctx.scene.raytree, "shading", "PAPER")).lower()
+    if shading == "calibrated":
+        _make_calibrated(ctx, data, sphere[1])
+    return data

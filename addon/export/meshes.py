@@ -1,0 +1,116 @@
+"""The depsgraph's rendered instances -> the contract's meshes, in world space.
+
+Meshes come from ``evaluated_object.to_mesh()`` (modifiers applied, freed in ``finally``),
+arrays from ``foreach_get`` into numpy. Faces stay polygons (n-gons are not triangulated).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..mapping import face_lists, matrix4, to_world
+
+# Types whose evaluated objects can give a mesh through to_mesh(): curves, text and surfaces are
+# rendered by Blender as their tessellated mesh, so RayTree does the same.
+GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
+
+
+def _mesh_arrays(obj):
+    """(vertices float64 (n, 3) in object space, corner vertex indices, starts, totals,
+    material index per face) of an evaluated object, via to_mesh() and foreach_get."""
+    mesh = obj.to_mesh()
+    try:
+        if mesh is None:
+            return None
+        nv, nl, nf = len(mesh.vertices), len(mesh.loops), len(mesh.polygons)
+        co = np.empty(nv * 3, dtype=np.float32)
+        mesh.vertices.foreach_get("co", co)
+        corners = np.empty(nl, dtype=np.int32)
+        mesh.loops.foreach_get("vertex_index", corners)
+        starts = np.empty(nf, dtype=np.int32)
+        totals = np.empty(nf, dtype=np.int32)
+        mats = np.empty(nf, dtype=np.int32)
+        mesh.polygons.foreach_get("loop_start", starts)
+        mesh.polygons.foreach_get("loop_total", totals)
+        mesh.polygons.foreach_get("material_index", mats)
+        return co.reshape(-1, 3).astype(np.float64), corners, starts, totals, mats
+    finally:
+        obj.to_mesh_clear()
+
+
+def _visible(instance):
+    """Whether a depsgraph instance is rendered: hide_render is honoured here too because the
+    operators read the viewport depsgraph, which only knows viewport visibility."""
+    obj = instance.object
+    if not instance.show_self:
+        return False
+    if obj.hide_render or (obj.original is not None and obj.original.hide_render):
+        return False
+    parent = instance.parent if instance.is_instance else None
+    return not (parent is not None and parent.original.hide_render)
+
+
+def _object_mesh(obj, materials):
+    """(object-space vertices, faces, contract material per face) of an evaluated object, or
+    None when it has no face."""
+    arrays = _mesh_arrays(obj)
+    if arrays is None or len(arrays[2]) == 0:
+        return None
+    co, corners, starts, totals, mats = arrays
+    table = materials.slot_table(obj)
+    per_face = table[np.clip(mats, 0, len(table) - 1)]
+    return co, face_lists(corners, starts, totals), per_face
+
+
+class MeshReader:
+    """The meshes and lamps of a depsgraph's rendered instances, and the box around the meshes.
+
+    The same evaluated object instanced many times gives the same mesh: it is read once.
+    Instances are named "parent/object", repeats get "#2", "#3" and so on.
+    """
+
+    def __init__(self, materials):
+        self.materials = materials
+        self.meshes, self.lamps = [], []  # lamps: (object, 4 x 4 world matrix)
+        self.lo, self.hi = np.full(3, np.inf), np.full(3, -np.inf)
+        self._cache, self._counts = {}, {}
+
+    def read(self, depsgraph):
+        for inst in depsgraph.object_instances:
+            obj = inst.object
+            if obj.type not in GEOMETRY_TYPES and obj.type != "LIGHT":
+                continue
+            if not _visible(inst):
+                continue
+            matrix = matrix4(inst.matrix_world)
+            if obj.type == "LIGHT":
+                self.lamps.append((obj, matrix))
+            else:
+                self._add_mesh(inst, obj, matrix)
+        return self
+
+    def _name(self, inst, obj):
+        base = inst.parent.name + "/" + obj.name if inst.is_instance else obj.name
+        self._counts[base] = self._counts.get(base, 0) + 1
+        return base if self._counts[base] == 1 else f"{base}#{self._counts[base]}"
+
+    def _add_mesh(self, inst, obj, matrix):
+        key = (obj.as_pointer(), obj.data.as_pointer() if obj.data is not None else 0)
+        if key not in self._cache:
+            self._cache[key] = _object_mesh(obj, self.materials)
+        if self._cache[key] is None:
+            return
+        co, faces, per_face = self._cache[key]
+        world = to_world(co, matrix)
+        if len(world):
+            self.lo = np.minimum(self.lo, world.min(axis=0))
+            self.hi = np.maximum(self.hi, world.max(axis=0))
+        uniform = bool(np.all(per_face == per_face[0]))
+        self.meshes.append(
+            {
+                "name": self._name(inst, obj),
+                "vertices": world.tolist(),
+                "faces": faces,
+                "material": int(per_face[0]) if uniform else per_face.tolist(),
+            }
+        )
