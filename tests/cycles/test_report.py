@@ -1,4 +1,5 @@
-"""The comparison's measures and targets on images whose differences are known by construction.
+"""The comparison's measures, targets and report (addon/cycles_report.py, no Blender needed) on
+images whose differences are known by construction.
 
 The reference is 0.5 everywhere (20 x 30); polygon 0 covers columns 0-14 and polygon 1 columns
 15-29, so the 1-pixel silhouette band is columns 14 and 15.
@@ -6,21 +7,17 @@ The reference is 0.5 everywhere (20 x 30); polygon 0 covers columns 0-14 and pol
 
 from __future__ import annotations
 
+import json
 import math
+import subprocess
+import sys
 
 import numpy as np
 import pytest
 
-pytestmark = pytest.mark.blender
+from addon import cycles_report as cc
 
 H, W = 20, 30
-
-
-@pytest.fixture
-def cc(cycles_bpy):
-    from addon import cycles_compare
-
-    return cycles_compare
 
 
 def _ids():
@@ -48,7 +45,7 @@ def _runs():
     return ref, cycles, raytree
 
 
-def test_measures_of_known_differences(cc):
+def test_measures_of_known_differences():
     ref, cycles, raytree = _runs()
     mask = cc.compare_images(ref, cycles, raytree)
     assert (~mask).sum() == 2 * H  # columns 14 and 15
@@ -70,7 +67,7 @@ def test_measures_of_known_differences(cc):
     assert cycles[0]["errors"]["rel_mse"] == pytest.approx((0.1 / 0.51) ** 2, rel=1e-4)
 
 
-def test_cycles_error_at_the_same_time_is_interpolated_log_log(cc):
+def test_cycles_error_at_the_same_time_is_interpolated_log_log():
     recs = [
         {"seconds": 0.1, "errors_without_edges": {"rel_mse": 1e-2}},
         {"seconds": 0.4, "errors_without_edges": {"rel_mse": 1e-4}},
@@ -81,7 +78,7 @@ def test_cycles_error_at_the_same_time_is_interpolated_log_log(cc):
     assert cc.cycles_error_at(recs, 1.0) == pytest.approx(1e-4)  # converged: its last value
 
 
-def test_targets_and_report(cc):
+def test_targets_and_report():
     ref, cycles, raytree = _runs()
     mask = cc.compare_images(ref, cycles, raytree)
 
@@ -91,7 +88,7 @@ def test_targets_and_report(cc):
     class Scene:
         camera, polygons, lights, max_depth = Cam, [0, 1], [], 2
 
-    results = cc.summarise(None, Scene, 64, 1.0, cycles, raytree, mask)
+    results = cc.summarise(Scene, 64, 1.0, cycles, raytree, mask)
     results.update(blender="test", warnings=[])
     t = results["targets"]
     rel = 0.1 * (0.05 / 0.51) ** 2
@@ -104,3 +101,68 @@ def test_targets_and_report(cc):
     text = cc.report_markdown(results)
     assert f"{rel:.4%}" in text and "met" in text
     assert "| RayTree | calibrated | A | 0.200 |" in text
+    assert results["scene"] == "(unsaved)"
+
+
+def test_report_imports_no_blender_module():
+    code = "import sys, addon.cycles_report; print(sorted({'bpy', 'mathutils'} & set(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_sample_counts_are_whole_numbers_from_one():
+    assert cc.parse_samples("16, 1,4") == [16, 1, 4]
+    assert cc.sample_counts([16, 1, 4, 4], 64) == [1, 4, 16]  # sorted, each once
+    for bad in ("1,x", "0,4", ""):
+        with pytest.raises(cc.CompareError):
+            cc.parse_samples(bad)
+    with pytest.raises(cc.CompareError):
+        cc.sample_counts([1, 4], 0)
+    with pytest.raises(cc.CompareError):
+        cc.sample_counts([], 4)
+
+
+def test_images_of_another_size_are_refused():
+    ref, _, raytree = _runs()
+    cc.check_same_size(ref, raytree)
+    with pytest.raises(cc.CompareError, match="Cycles rendered 30x10, RayTree 30x20"):
+        cc.check_same_size(ref[:10], raytree)
+
+
+def test_srgb_to_linear_inverts_the_srgb_curve():
+    # IEC 61966-2-1: sRGB 0.5 is linear 0.2140; the straight part below 0.04045 is c / 12.92
+    assert cc.srgb_to_linear(np.array(0.5)) == pytest.approx(0.21404, abs=1e-5)
+    assert cc.srgb_to_linear(np.array([0.0, 0.04, 1.0])) == pytest.approx([0.0, 0.04 / 12.92, 1.0])
+
+
+def test_side_by_side_and_difference_images():
+    ref, _, raytree = _runs()
+    images = cc.make_images(ref, raytree)
+    assert images["side_by_side"].shape == (H, 3 * W + 4, 3)  # three images, two 2-px gaps
+    assert np.array_equal(images["side_by_side"][:, :W], ref)
+    assert images["scale"] == pytest.approx(0.05, rel=1e-5)  # |calibrated - reference| max
+    assert images["difference"].shape[:2] == (H, W)
+
+
+def test_report_files_and_json_without_nan(tmp_path):
+    ref, cycles, raytree = _runs()
+    mask = cc.compare_images(ref, cycles, raytree)
+
+    class Cam:
+        width, height = W, H
+
+    class Scene:
+        camera, polygons, lights, max_depth = Cam, [0, 1], [], 2
+
+    results = cc.summarise(Scene, 64, 1.0, cycles, raytree, mask, "/x/scene.blend")
+    results.update(blender="test", warnings=["w1"], nan=float("nan"))
+    cc.write_report(results, cc.make_images(ref, raytree), str(tmp_path / "out"))
+    names = {p.name for p in (tmp_path / "out").iterdir()}
+    assert {"results.json", "report.md", "side_by_side.png", "difference.png"} <= names
+    saved = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert saved["nan"] is None and saved["scene"] == "/x/scene.blend"
+    assert saved["targets"]["rel_mse_met"] is True
+    text = (tmp_path / "out" / "report.md").read_text()
+    assert "Warnings: w1" in text and "(difference.png)" in text
+    with pytest.raises(cc.CompareError, match="cannot write"):
+        cc.write_report(results, cc.make_images(ref, raytree), str(tmp_path / "out" / "report.md"))

@@ -1,0 +1,313 @@
+"""The Cycles comparison's measures and report, free of bpy (tested without Blender).
+
+addon/cycles_compare.py renders (Cycles and RayTree) and hands the records here: each render
+is measured against the converged Cycles reference (raytree_core.analysis.metrics, with and
+without a 1-pixel band around silhouettes), the targets are judged, and the report is written:
+results.json, report.md, error_vs_time.png (when matplotlib is there), side_by_side.png and
+difference.png (docs/cycles.md).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+
+from .core import compare, imageio, metrics
+
+DEFAULT_SAMPLES = (1, 4, 16, 64, 256)
+REFERENCE_SAMPLES = 1024
+MESH = 4  # Algorithm B's n in the comparison
+TARGET_REL_MSE = 0.01
+
+
+class CompareError(Exception):
+    """One line for the user: what failed and why."""
+
+
+def parse_samples(text):
+    """ "1,4, 16" -> [1, 4, 16]; a CompareError for anything but whole numbers >= 1."""
+    try:
+        values = [int(s) for s in str(text).replace(" ", "").split(",") if s]
+    except ValueError:
+        raise CompareError(f"samples: expected whole numbers separated by commas: {text}") from None
+    if not values or min(values) < 1:
+        raise CompareError(f"samples: expected whole numbers >= 1: {text}")
+    return values
+
+
+def sample_counts(samples, reference_samples):
+    """The sample counts sorted, each once; a CompareError when any is below 1."""
+    counts = sorted({int(s) for s in samples})
+    if not counts or counts[0] < 1 or int(reference_samples) < 1:
+        raise CompareError("sample counts must be whole numbers >= 1")
+    return counts
+
+
+def check_same_size(reference, raytree_runs):
+    """Cycles and RayTree must have rendered the same number of pixels to be compared."""
+    ours = raytree_runs[0]["image"]
+    if reference.shape[:2] != ours.shape[:2]:
+        raise CompareError(
+            f"Cycles rendered {reference.shape[1]}x{reference.shape[0]}, RayTree "
+            f"{ours.shape[1]}x{ours.shape[0]}"
+        )
+
+
+# ---------------------------------------------------------------- measuring
+
+
+def measure(image, reference, mask):
+    return {
+        "errors": metrics.image_errors(image, reference),
+        "errors_without_edges": metrics.image_errors(image, reference, mask),
+    }
+
+
+def cycles_error_at(cycles_records, seconds, key="rel_mse"):
+    """Cycles' error (silhouettes masked) after ``seconds``, interpolated log-log along its
+    curve; None when its fastest render took longer (it had no image yet)."""
+    pts = sorted((r["seconds"], r["errors_without_edges"][key]) for r in cycles_records)
+    if not pts or seconds < pts[0][0]:
+        return None
+    t = np.log([p[0] for p in pts])
+    e = np.log(np.maximum([p[1] for p in pts], 1e-30))
+    return float(np.exp(np.interp(np.log(seconds), t, e)))
+
+
+def _calibrated_a(raytree_runs):
+    return next(r for r in raytree_runs if r["shading"] == "calibrated" and r["algorithm"] == "A")
+
+
+def compare_images(reference, cycles_runs, raytree_runs):
+    """Fills each record's errors against the converged Cycles render; returns the mask."""
+    mask = ~metrics.silhouette_band(_calibrated_a(raytree_runs)["ids"])
+    for rec in cycles_runs + raytree_runs:
+        rec.update(measure(rec["image"], reference, mask))
+    return mask
+
+
+def _targets(cycles_runs, cal_a):
+    at_same = cycles_error_at(cycles_runs, cal_a["seconds"])
+    err = cal_a["errors_without_edges"]["rel_mse"]
+    return {
+        "calibrated_A_rel_mse_without_edges": err,
+        "rel_mse_target": TARGET_REL_MSE,
+        "rel_mse_met": bool(err <= TARGET_REL_MSE),
+        "calibrated_A_seconds": cal_a["seconds"],
+        "cycles_rel_mse_at_same_time": at_same,
+        "cycles_fastest_seconds": min((r["seconds"] for r in cycles_runs), default=None),
+        "faster_to_lower_error": bool(at_same is None or err < at_same),
+    }
+
+
+def summarise(
+    calibrated, ref_samples, ref_seconds, cycles_runs, raytree_runs, mask, scene_path=None
+):
+    """The results dict (images and id maps left out): the scene, every record, the targets.
+    ``calibrated``: the calibrated core scene; ``scene_path``: the .blend (None: unsaved)."""
+
+    def strip(rec):
+        return {k: v for k, v in rec.items() if k not in ("image", "ids")}
+
+    return {
+        "scene": scene_path or "(unsaved)",
+        "image": {"width": calibrated.camera.width, "height": calibrated.camera.height},
+        "polygons": len(calibrated.polygons),
+        "lights": len(calibrated.lights),
+        "max_depth": calibrated.max_depth,
+        "masked_pixels": int((~mask).sum()),
+        "reference": {"samples": int(ref_samples), "seconds": ref_seconds},
+        "cycles": [strip(r) for r in cycles_runs],
+        "raytree": [strip(r) for r in raytree_runs],
+        "targets": _targets(cycles_runs, _calibrated_a(raytree_runs)),
+    }
+
+
+def summary_line(results):
+    t = results["targets"]
+    same = t["cycles_rel_mse_at_same_time"]
+    same_text = "no image yet" if same is None else f"{same:.2e}"
+    return (
+        f"calibrated A: rel MSE {t['calibrated_A_rel_mse_without_edges']:.2e} "
+        f"in {t['calibrated_A_seconds']:.2f} s; Cycles at that time: {same_text}"
+    )
+
+
+# ---------------------------------------------------------------- images and files
+
+
+def srgb_to_linear(c):
+    """The sRGB transfer function inverted (IEC 61966-2-1), for values in 0..1."""
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def make_images(reference, raytree_runs):
+    """Cycles | calibrated A | paper A side by side (linear), and |calibrated A - Cycles|."""
+    get = {(r["shading"], r["algorithm"]): r["image"] for r in raytree_runs}
+    cal, pap = get[("calibrated", "A")], get[("paper", "A")]
+    h = reference.shape[0]
+    gap = np.full((h, 2, 3), 0.5, dtype=np.float32)
+    side = np.concatenate([reference, gap, cal, gap, pap], axis=1).astype(np.float32)
+    diff = np.abs(cal.astype(np.float64) - reference).max(axis=-1)
+    scale = float(max(diff.max(), 1e-12))
+    heat = compare.heat_map(diff, scale)
+    # The heat map as linear values, so that Blender's sRGB display shows the PNG's colours.
+    linear = srgb_to_linear(heat / 255.0).astype(np.float32)
+    return {"side_by_side": side, "difference": heat, "difference_linear": linear, "scale": scale}
+
+
+def finite(value):
+    """JSON has no NaN or infinity (a PSNR of identical images, a measure of no pixels): null."""
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [finite(v) for v in value]
+    if isinstance(value, float) and not np.isfinite(value):
+        return None
+    return value
+
+
+def write_report(results, images, out_dir):
+    """The report's files in ``out_dir`` (made if missing); a CompareError if it cannot be."""
+    try:
+        os.makedirs(out_dir, exist_ok=True)
+        io = imageio
+        io.write_bytes(
+            os.path.join(out_dir, "side_by_side.png"),
+            io.png_bytes(io.to_8bit(images["side_by_side"])),
+        )
+        io.write_bytes(os.path.join(out_dir, "difference.png"), io.png_bytes(images["difference"]))
+        results["difference_scale"] = images["scale"]
+        if plot_error_vs_time(results, os.path.join(out_dir, "error_vs_time.png")):
+            results["plot"] = "error_vs_time.png"
+        text = json.dumps(finite(results), indent=2, allow_nan=False) + "\n"
+        io.write_bytes(os.path.join(out_dir, "results.json"), text.encode())
+        io.write_bytes(os.path.join(out_dir, "report.md"), report_markdown(results).encode())
+    except OSError as exc:
+        raise CompareError(f"cannot write to '{out_dir}': {exc.strerror or exc}") from None
+
+
+# ---------------------------------------------------------------- the plot
+
+
+def _plot_cycles(ax, cyc, key):
+    errors = [r["errors_without_edges"][key] for r in cyc]
+    seconds = [r["seconds"] for r in cyc]
+    ax.plot(seconds, errors, "o-", color="tab:blue", label="Cycles (samples per pixel)")
+    for r, t, e in zip(cyc, seconds, errors, strict=True):
+        ax.annotate(
+            str(r["samples"]), (t, e), textcoords="offset points", xytext=(4, 4), fontsize=8
+        )
+
+
+def _plot_raytree(ax, runs, key):
+    marks = {"A": "s", f"B n={MESH}": "^"}
+    colours = {"calibrated": "tab:green", "paper": "tab:red"}
+    for r in runs:
+        ax.plot(
+            r["seconds"],
+            max(r["errors_without_edges"][key], 1e-12),
+            marks.get(r["algorithm"], "D"),
+            color=colours[r["shading"]],
+            markersize=8,
+            label=f"RayTree {r['shading']} {r['algorithm']}",
+        )
+
+
+def plot_error_vs_time(results, path, key="rel_mse"):
+    """Cycles' curve over its sample counts and RayTree's points, log-log; False without
+    matplotlib (Debian's Blender has none)."""
+    try:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return False
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    _plot_cycles(ax, results["cycles"], key)
+    _plot_raytree(ax, results["raytree"], key)
+    ax.axhline(TARGET_REL_MSE, color="grey", lw=0.8, ls="--", label="1% target")
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("wall time (s)")
+    ax.set_ylabel("relative MSE vs converged Cycles (silhouettes masked)")
+    ax.set_title("Error against run time")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return True
+
+
+# ---------------------------------------------------------------- report.md
+
+
+def _table(results):
+    lines = [
+        "| renderer | shading / samples | algorithm | seconds | rel. MSE | rel. MSE masked "
+        "| RMSE | mean abs | max | p99 | > 4/255 | > 4/255 masked |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    rows = [("Cycles", str(r["samples"]), "path tracing", r) for r in results["cycles"]]
+    rows += [("RayTree", r["shading"], r["algorithm"], r) for r in results["raytree"]]
+    for who, what, alg, r in rows:
+        e, m = r["errors"], r["errors_without_edges"]
+        lines.append(
+            f"| {who} | {what} | {alg} | {r['seconds']:.3f} | {e['rel_mse']:.2e} "
+            f"| {m['rel_mse']:.2e} | {e['rmse']:.2e} | {e['mean_abs']:.2e} | {e['max']:.3f} "
+            f"| {e['p99']:.3f} | {e['share_visible'] * 100:.2f}% "
+            f"| {m['share_visible'] * 100:.2f}% |"
+        )
+    return lines
+
+
+def _verdict(t):
+    same = t["cycles_rel_mse_at_same_time"]
+    return [
+        "## Targets",
+        "",
+        f"- calibrated A, relative MSE with silhouettes masked: "
+        f"{t['calibrated_A_rel_mse_without_edges']:.4%} (target <= 1%): "
+        f"{'met' if t['rel_mse_met'] else 'NOT met'}.",
+        f"- calibrated A took {t['calibrated_A_seconds']:.3f} s; Cycles after that time: "
+        + (
+            f"no image yet (its fastest render, {t['cycles_fastest_seconds']:.3f} s)"
+            if same is None
+            else f"relative MSE {same:.2e} (interpolated along its curve)"
+        )
+        + f": {'RayTree lower' if t['faster_to_lower_error'] else 'Cycles lower'}.",
+    ]
+
+
+def report_markdown(results):
+    img = results["image"]
+    lines = [
+        "# RayTree against Cycles",
+        "",
+        f"Scene `{results['scene']}`: {img['width']}x{img['height']}, {results['polygons']} "
+        f"polygons, {results['lights']} lights, tree depth {results['max_depth']} "
+        f"(Cycles: {results['max_depth'] - 1} glossy/transmission bounces, no diffuse bounce). "
+        f"Blender {results['blender']}. Reference: Cycles at {results['reference']['samples']} "
+        f"samples ({results['reference']['seconds']:.2f} s). Errors on linear values; "
+        f"'masked' leaves out a 1-pixel band around silhouettes ({results['masked_pixels']} "
+        "pixels). Times are wall times measured in this one run.",
+        "",
+        *_table(results),
+        "",
+        *_verdict(results["targets"]),
+    ]
+    if results.get("warnings"):
+        lines += ["", "Warnings: " + "; ".join(results["warnings"])]
+    lines += ["", "![Cycles, calibrated A, paper A](side_by_side.png)"]
+    lines += [
+        "",
+        f"![|calibrated A - Cycles|, white = {results.get('difference_scale', 0):.3g}]"
+        "(difference.png)",
+    ]
+    if "plot" in results:
+        lines += ["", f"![error against time]({results['plot']})"]
+    return "\n".join(lines) + "\n"
