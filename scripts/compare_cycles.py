@@ -12,26 +12,18 @@ input or a failed comparison (one line on stderr, no traceback).
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # blender --python adds nothing
+from blend_cli import BadInput, arguments, in_blender_binary, open_blend, parser, run  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROG = "compare_cycles"
 
 
-class BadInput(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, not a usage block
-        raise BadInput(message)
-
-
 def parse(argv):
-    p = _Parser(prog=PROG, description=__doc__.split("\n")[0])
-    p.add_argument("blend", nargs="?", help="the .blend (bpy-module mode only)")
+    p = parser(PROG, __doc__)
     p.add_argument("--samples", default="1,4,16,64,256", help="Cycles sample counts")
     p.add_argument("--reference-samples", type=int, default=1024, help="the converged render")
     p.add_argument("--mesh", type=int, default=4, help="n of Algorithm B")
@@ -39,29 +31,8 @@ def parse(argv):
     return p.parse_args(argv)
 
 
-def in_blender_binary():
-    return "--python" in sys.argv or "-P" in sys.argv
-
-
-def blend_given_to_blender():
-    args = sys.argv[: sys.argv.index("--")] if "--" in sys.argv else sys.argv
-    blends = [a for a in args[1:] if a.lower().endswith(".blend")]
-    return blends[0] if blends else None
-
-
 def main():
-    if in_blender_binary():
-        args = parse(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else [])
-        if args.blend:
-            raise BadInput("give the .blend to blender, before --python")
-        blend = blend_given_to_blender()
-    else:
-        args = parse(sys.argv[1:])
-        blend = args.blend
-    if not blend:
-        raise BadInput("no .blend given")
-    if not os.path.isfile(blend):
-        raise BadInput(f"{blend}: no such file")
+    args, blend = arguments(parse)
     if args.reference_samples < 1 or args.mesh < 2:
         raise BadInput("--reference-samples must be >= 1 and --mesh >= 2")
     out = os.path.abspath(args.out)
@@ -72,10 +43,7 @@ def main():
     import bpy
 
     if not in_blender_binary():
-        try:
-            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(blend))
-        except RuntimeError as exc:
-            raise BadInput(f"{blend}: cannot open ({str(exc).strip().splitlines()[-1]})") from None
+        open_blend(bpy, blend)
     if REPO not in sys.path:
         sys.path.insert(0, REPO)
     import addon
@@ -112,10 +80,4 @@ def main():
 
 
 if __name__ == "__main__":
-    try:
-        code = main()
-    except BadInput as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        code = 2
-    sys.stdout.flush()
-    sys.exit(code)
+    run(main, PROG)

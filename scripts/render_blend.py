@@ -14,27 +14,19 @@ file written), 1 for a cancelled or failed render.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # blender --python adds nothing
+from blend_cli import BadInput, arguments, in_blender_binary, open_blend, parser, run  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROG = "render_blend"
 
 
-class BadInput(Exception):
-    pass
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, not a usage block
-        raise BadInput(message)
-
-
 def parse(argv):
-    p = _Parser(prog=PROG, description=__doc__.split("\n")[0])
-    p.add_argument("blend", nargs="?", help="the .blend (bpy-module mode only)")
+    p = parser(PROG, __doc__)
     # Checked against the core's list once the add-on is imported (the core may have more).
     p.add_argument("--algorithm", "-a", default="A", help="A, B, B-adaptive (the core's names)")
     p.add_argument("--mesh", "-n", type=int, default=4, help="mesh size n of Algorithm B")
@@ -58,31 +50,8 @@ def check_writable(path, what, extensions):
         raise BadInput(f"{path}: {what}: the folder {folder} is not writable")
 
 
-def in_blender_binary():
-    """True when run by the blender executable (--python), False with the bpy module."""
-    return "--python" in sys.argv or "-P" in sys.argv
-
-
-def blend_given_to_blender():
-    """The .blend that blender was started with (the argument before --python), or None."""
-    args = sys.argv[: sys.argv.index("--")] if "--" in sys.argv else sys.argv
-    blends = [a for a in args[1:] if a.lower().endswith(".blend")]
-    return blends[0] if blends else None
-
-
 def main():
-    if in_blender_binary():
-        args = parse(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else [])
-        if args.blend:
-            raise BadInput("give the .blend to blender, before --python")
-        blend = blend_given_to_blender()
-    else:
-        args = parse(sys.argv[1:])
-        blend = args.blend
-    if not blend:
-        raise BadInput("no .blend given")
-    if not os.path.isfile(blend):
-        raise BadInput(f"{blend}: no such file")
+    args, blend = arguments(parse)
     if not 2 <= args.mesh <= 64:  # the panel's Mesh Size range; n = 1 would be A's ray per pixel
         raise BadInput(f"--mesh: must be 2 to 64, got {args.mesh}")
     if not 1 <= args.workers <= 64:  # the panel's Workers range
@@ -99,7 +68,6 @@ def main():
         sys.path.insert(0, REPO)
     import addon
     from addon import engine
-    from addon.core import core
     from addon.props import CORE_ALGORITHM
 
     names = list(CORE_ALGORITHM.values())
@@ -109,11 +77,7 @@ def main():
     addon.register()
     try:
         if not in_blender_binary():
-            try:
-                bpy.ops.wm.open_mainfile(filepath=os.path.abspath(blend))
-            except RuntimeError as exc:
-                reason = str(exc).strip().splitlines()[-1]
-                raise BadInput(f"{blend}: cannot open ({reason})") from None
+            open_blend(bpy, blend)
         if os.path.abspath(bpy.data.filepath) != os.path.abspath(blend):
             raise BadInput(f"{blend}: Blender could not open it")
         scene = bpy.context.scene
@@ -134,9 +98,8 @@ def main():
     if last.get("status") != "ok":
         print(f"{PROG}: {blend}: the render was {last.get('status') or 'not run'}", file=sys.stderr)
         return 1
-    from importlib import import_module
+    from addon.core import imageio
 
-    imageio = import_module(core.__name__ + ".io.imageio")
     result = last["result"]
     for text in last.get("warnings", []):
         print(f"{PROG}: warning: {text}", file=sys.stderr)
@@ -151,13 +114,4 @@ def main():
 
 
 if __name__ == "__main__":
-    try:
-        code = main()
-    except BadInput as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        code = 2
-    except OSError as exc:
-        print(f"{PROG}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
-        code = 2
-    sys.stdout.flush()
-    sys.exit(code)
+    run(main, PROG)
