@@ -26,6 +26,9 @@ REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)
 if REPO not in sys.path:
     sys.path.insert(0, REPO)
 
+sys.path.insert(0, os.path.join(REPO, "scripts"))
+import make_cycles_scene  # noqa: E402  the reference scene's one-BSDF materials
+
 from addon import cycles_compare as cc  # noqa: E402
 from addon.core import core  # noqa: E402
 
@@ -58,17 +61,7 @@ def plane_scene(kind, location, power, **lamp_settings):
             if node.bl_idname == "ShaderNodeBackground":
                 node.inputs["Color"].default_value = (0, 0, 0, 1)
     scene.world = world
-    mat = bpy.data.materials.new("Floor")
-    if bpy.app.version < (5, 0, 0):  # 5.0: node materials always (use_nodes deprecated)
-        mat.use_nodes = True
-    nodes = mat.node_tree.nodes
-    for node in list(nodes):
-        if node.bl_idname != "ShaderNodeOutputMaterial":
-            nodes.remove(node)
-    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
-    bsdf = nodes.new("ShaderNodeBsdfDiffuse")
-    bsdf.inputs["Color"].default_value = (ALBEDO, ALBEDO, ALBEDO, 1)
-    mat.node_tree.links.new(bsdf.outputs[0], out.inputs["Surface"])
+    mat = make_cycles_scene.material(bpy, "Floor", "diffuse", (ALBEDO, ALBEDO, ALBEDO))
     me = bpy.data.meshes.new("Floor")
     me.from_pydata([(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)], [], [(0, 1, 2, 3)])
     me.materials.append(mat)

@@ -26,6 +26,14 @@ def _ids():
     return ids
 
 
+class _Camera:
+    width, height = W, H
+
+
+class _Scene:  # what summarise reads of the calibrated core scene
+    camera, polygons, lights, max_depth = _Camera, [0, 1], [], 2
+
+
 def _runs():
     ref = np.full((H, W, 3), 0.5, dtype=np.float32)
     rows_off = ref.copy()
@@ -82,13 +90,7 @@ def test_targets_and_report():
     ref, cycles, raytree = _runs()
     mask = cc.compare_images(ref, cycles, raytree)
 
-    class Cam:
-        width, height = W, H
-
-    class Scene:
-        camera, polygons, lights, max_depth = Cam, [0, 1], [], 2
-
-    results = cc.summarise(Scene, 64, 1.0, cycles, raytree, mask)
+    results = cc.summarise(_Scene, 64, 1.0, cycles, raytree, mask)
     results.update(blender="test", warnings=[])
     t = results["targets"]
     rel = 0.1 * (0.05 / 0.51) ** 2
@@ -148,13 +150,7 @@ def test_report_files_and_json_without_nan(tmp_path):
     ref, cycles, raytree = _runs()
     mask = cc.compare_images(ref, cycles, raytree)
 
-    class Cam:
-        width, height = W, H
-
-    class Scene:
-        camera, polygons, lights, max_depth = Cam, [0, 1], [], 2
-
-    results = cc.summarise(Scene, 64, 1.0, cycles, raytree, mask, "/x/scene.blend")
+    results = cc.summarise(_Scene, 64, 1.0, cycles, raytree, mask, "/x/scene.blend")
     results.update(blender="test", warnings=["w1"], nan=float("nan"))
     cc.write_report(results, cc.make_images(ref, raytree), str(tmp_path / "out"))
     names = {p.name for p in (tmp_path / "out").iterdir()}
