@@ -4,6 +4,11 @@ Everything that touches bpy lives in this package; the renderer itself is raytre
 only), which sees nothing but the scene contract dict that export.py builds.
 """
 
+from . import cycles_compare, engine, mesh_compare, operators, props, ui
+
+# Blender reads bl_info (3.4) and blender_manifest.toml (4.2+) without importing this file, so
+# both hold literal copies of the version in raytree_core/__init__.py (tests/addon/
+# test_packaging.py keeps them equal).
 bl_info = {
     "name": "RayTree",
     "author": "RayTree project",
@@ -15,75 +20,16 @@ bl_info = {
     "category": "Render",
 }
 
-# Registered in this order, unregistered in the reverse one: properties first (the engine and
-# the panels read them), panels last. cycles_compare (the Cycles comparison, its own issue) is
-# optional: when it is missing or fails to load, the add-on still works and the panel's
-# "Compare with Cycles" button reports that it is not available.
-_MODULE_NAMES = ("props", "engine", "operators", "mesh_compare", "cycles_compare", "ui")
-_OPTIONAL = {"cycles_compare"}
-
-# What register() did, so that unregister() undoes exactly that.
-_registered = []
-_stand_in = []
-
-
-def _load(name):
-    import importlib
-
-    try:
-        return importlib.import_module(f".{name}", __name__), None
-    except Exception as exc:  # only for the optional module: the add-on works without it
-        if name not in _OPTIONAL:
-            raise
-        missing = isinstance(exc, ModuleNotFoundError) and exc.name == f"{__name__}.{name}"
-        return None, None if missing else f"{name} failed to load ({type(exc).__name__}: {exc})"
-
-
-def _has_operator(idname):
-    import bpy
-
-    group, name = idname.split(".")
-    try:
-        getattr(getattr(bpy.ops, group), name).get_rna_type()
-    except (AttributeError, KeyError):
-        return False
-    return True
+# Registered in this order, unregistered in the reverse one: the properties first (the engine
+# and the panels read them), the panels last.
+modules = (props, engine, operators, mesh_compare, cycles_compare, ui)
 
 
 def register():
-    problems = []
-    for name in _MODULE_NAMES:
-        module, problem = _load(name)
-        if problem:
-            problems.append(problem)
-            print(f"RayTree: {problem}")
-        if module is None:
-            continue
-        if name in _OPTIONAL:
-            try:
-                module.register()
-            except Exception as exc:  # a broken optional module must not break the add-on
-                print(f"RayTree: {name}.register() failed ({type(exc).__name__}: {exc})")
-                problems.append(f"{name} failed to register")
-                continue
-        else:
-            module.register()
-        _registered.append(module)
-    from . import operators
-
-    if not _has_operator(operators.COMPARE_CYCLES_IDNAME):
-        import bpy
-
-        stand_in = operators.RAYTREE_OT_compare_cycles
-        stand_in.reason = "; ".join(problems) or operators.CYCLES_MISSING
-        bpy.utils.register_class(stand_in)
-        _stand_in.append(stand_in)
+    for module in modules:
+        module.register()
 
 
 def unregister():
-    import bpy
-
-    while _stand_in:
-        bpy.utils.unregister_class(_stand_in.pop())
-    while _registered:
-        _registered.pop().unregister()
+    for module in reversed(modules):
+        module.unregister()

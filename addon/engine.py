@@ -5,7 +5,7 @@ from __future__ import annotations
 import bpy
 
 from .core import core
-from .props import image_name
+from .props import label as algorithm_label
 from .rendering import RenderFailed, prepare, run_core, to_rgba_bottom_up, total_rays, total_seconds
 
 # The last F12 render, for the headless script and the panel: status is "ok", "error" or
@@ -26,7 +26,7 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
         scene = depsgraph.scene
         settings = scene.raytree
         algorithm, mesh = settings.algorithm, settings.mesh
-        label = image_name(algorithm, mesh).removeprefix("RayTree ")
+        label = algorithm_label(algorithm, mesh)
         warnings = []
         try:
             data, core_scene = prepare(depsgraph, warnings)
@@ -97,10 +97,12 @@ COMPAT_PANELS = (
     "OBJECT_PT_visibility",
 )
 _added_to = []
+classes = (RayTreeRenderEngine,)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 
 def register():
-    bpy.utils.register_class(RayTreeRenderEngine)
+    _register_classes()
     for name in COMPAT_PANELS:
         panel = getattr(bpy.types, name, None)
         engines = getattr(panel, "COMPAT_ENGINES", None)
@@ -112,4 +114,4 @@ def register():
 def unregister():
     while _added_to:
         _added_to.pop().COMPAT_ENGINES.discard("RAYTREE")
-    bpy.utils.unregister_class(RayTreeRenderEngine)
+    _unregister_classes()

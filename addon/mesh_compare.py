@@ -11,17 +11,13 @@ from __future__ import annotations
 
 import json
 import os
-from importlib import import_module
 
 import bpy
 from bpy.props import StringProperty
 
-from .core import core
-from .props import ENUM_ALGORITHM, image_name
+from .core import compare
+from .props import image_name, label, needs_mesh
 from .rendering import RenderFailed, prepare, write_own_image
-
-# The core's comparison module, beside the core package the add-on uses (vendored or not).
-compare = import_module(core.__name__ + ".analysis.compare")
 
 
 def parse_sizes(text):
@@ -47,6 +43,9 @@ def report_folder(setting):
     return os.path.abspath(bpy.path.abspath(setting))
 
 
+STYLES = ("o-", "s--", "^-.", "d:")  # the plot's curves, one per algorithm with a mesh size
+
+
 def _plot_function():
     """A matplotlib plot of error against time, or None when Blender's Python has no
     matplotlib (Debian's Blender usually has not): the report then has no plot."""
@@ -60,15 +59,19 @@ def _plot_function():
 
     def plot(results, path):
         fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-        for alg, style in (("B", "o-"), ("B-adaptive", "s--")):
-            recs = [r for r in results["records"] if r["algorithm"] == alg]
+        # One curve per algorithm with a mesh size, in the order the comparison ran them; the
+        # reference (the first record, A's ray per pixel) is the vertical line.
+        meshed = [r for r in results["records"] if needs_mesh(r["algorithm"])]
+        for alg, style in zip(dict.fromkeys(r["algorithm"] for r in meshed), STYLES, strict=False):
+            recs = [r for r in meshed if r["algorithm"] == alg]
             if recs:
                 xs = [r["seconds"] for r in recs]
                 ys = [max(r["errors"]["rmse"], 1e-12) for r in recs]
                 ax.plot(xs, ys, style, label=alg)
                 for r, x, y in zip(recs, xs, ys, strict=True):
                     ax.annotate(f"n={r['mesh']}", (x, y), fontsize=8)
-        ax.axvline(results["records"][0]["seconds"], color="grey", ls="--", label="A")
+        ref = results["records"][0]
+        ax.axvline(ref["seconds"], color="grey", ls="--", label=ref["algorithm"])
         ax.set_yscale("log")
         ax.set_xlabel("wall time (s)")
         ax.set_ylabel("RMSE against A (linear)")
@@ -84,14 +87,14 @@ def summary_lines(results):
     """One short line per render for the panel: time, error against A, speed-up."""
     lines = []
     for r in results["records"]:
-        label = "A" if r["algorithm"] == "A" else f"{r['algorithm']} n={r['mesh']}"
-        if r["algorithm"] == "A":
-            lines.append(f"{label}: {r['seconds']:.2f} s, {r['rays']['total']:,} rays")
-        else:
+        name = label(r["algorithm"], r["mesh"])
+        if needs_mesh(r["algorithm"]):
             lines.append(
-                f"{label}: {r['seconds']:.2f} s (x{r['speedup']:.1f}), "
+                f"{name}: {r['seconds']:.2f} s (x{r['speedup']:.1f}), "
                 f"RMSE {r['errors']['rmse']:.2e}"
             )
+        else:
+            lines.append(f"{name}: {r['seconds']:.2f} s, {r['rays']['total']:,} rays")
     return lines
 
 
@@ -117,7 +120,7 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
         images = {}
 
         def keep(algorithm, n, result):
-            name = image_name(ENUM_ALGORITHM[algorithm], n)
+            name = image_name(algorithm, n)
             images[name] = write_own_image(name, result.image).name
 
         wm.progress_begin(0.0, 1.0)
@@ -151,14 +154,5 @@ def last_comparison(settings):
         return None
 
 
-CLASSES = (RAYTREE_OT_compare_mesh_sizes,)
-
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+classes = (RAYTREE_OT_compare_mesh_sizes,)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -1,23 +1,21 @@
 """RayTree's operators: render into an image, cancel it, export the scene JSON.
 
 "Compare mesh sizes" is in mesh_compare.py; "Compare with Cycles" (``raytree.compare_cycles``)
-in cycles_compare.py, with a stand-in here that says it is not available when that module is
-missing.
+in cycles_compare.py.
 """
 
 from __future__ import annotations
 
 import json
 import threading
-from importlib import import_module
 
 import bpy
 from bpy.props import EnumProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from .core import core
+from .core import core, imageio
 from .export import ExportError, export_scene
-from .props import ALGORITHMS, image_name
+from .props import ALGORITHMS, DEFAULT_ALGORITHM, image_name
 from .rendering import (
     CANCEL,
     RenderFailed,
@@ -27,9 +25,6 @@ from .rendering import (
     total_seconds,
     write_own_image,
 )
-
-COMPARE_CYCLES_IDNAME = "raytree.compare_cycles"  # the hook for the Cycles comparison issue
-CYCLES_MISSING = "this build of the add-on has no Cycles comparison (addon/cycles_compare.py)"
 
 
 def scene_json_text(data):
@@ -51,7 +46,7 @@ def scene_json_text(data):
 def write_text_atomic(path, text):
     """Write to a temporary file beside ``path`` and rename (the core's writer): never a
     half-written file."""
-    import_module(core.__name__ + ".io.imageio").write_text(path, text)
+    imageio.write_text(path, text)
 
 
 def _store_last(context, name, stats):
@@ -70,7 +65,7 @@ class RAYTREE_OT_render(bpy.types.Operator):
     bl_label = "Render with RayTree"
     bl_options = {"REGISTER"}
 
-    algorithm: EnumProperty(name="Algorithm", items=ALGORITHMS, default="A")
+    algorithm: EnumProperty(name="Algorithm", items=ALGORITHMS, default=DEFAULT_ALGORITHM)
     mesh: IntProperty(name="Mesh Size", default=4, min=2, max=64)
 
     _thread = None
@@ -219,33 +214,9 @@ class RAYTREE_OT_export_scene(bpy.types.Operator, ExportHelper):
         return {"FINISHED"}
 
 
-class RAYTREE_OT_compare_cycles(bpy.types.Operator):
-    """Compare RayTree with Cycles (not available: this build has no addon/cycles_compare.py)"""
-
-    # Registered only when addon/cycles_compare.py is missing or fails to load (see
-    # addon/__init__.py), so that the panel's button gives a clear report instead of nothing.
-    bl_idname = COMPARE_CYCLES_IDNAME
-    bl_label = "Compare with Cycles"
-
-    reason = CYCLES_MISSING
-
-    def execute(self, context):
-        self.report({"ERROR"}, f"RayTree: Compare with Cycles is not available: {self.reason}")
-        return {"CANCELLED"}
-
-
-CLASSES = (
+classes = (
     RAYTREE_OT_render,
     RAYTREE_OT_cancel,
     RAYTREE_OT_export_scene,
 )
-
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -13,46 +13,40 @@ from bpy.props import (
     StringProperty,
 )
 
-from .core import core
+from .core import table
 
-# The paper's algorithms are always offered; any further ones the core lists (e.g. "C", "D")
-# follow, so a core that gains an algorithm shows it here without a change to the add-on.
-_DESCRIPTIONS = {
-    "A": ("A", "Algorithm A: one ray tree per covered pixel (the paper's section 3.1)"),
-    "B": ("B", "Algorithm B: rays at the corners of n x n cells, bilinear blend (section 4.2)"),
-    "B-adaptive": (
-        "B adaptive",
-        "Algorithm B, splitting cells whose corners disagree (beyond the paper)",
-    ),
-    "C": ("C", "Algorithm A with the polygons in an octree (the paper's conclusion)"),
-    "D": ("D", "Algorithm B with the polygons in an octree (the paper's conclusion)"),
-}
-# Algorithms that shoot a ray per pixel and so have no mesh size n (C is A with an octree).
-WITHOUT_MESH = {"A", "C"}
-
-
-def _enum_id(name):
-    """Operator/property identifiers cannot hold '-': the core's "B-adaptive" is B_ADAPTIVE."""
-    return name.replace("-", "_").replace(" ", "_").upper()
-
-
-_CORE_NAMES = ["A", "B", "B-adaptive"] + [
-    a for a in getattr(core, "ALGORITHMS", ()) if a not in ("A", "B", "B-adaptive")
-]
+# The enum offers every algorithm of the core's table (A and B of the paper, B-adaptive, C and D
+# with the octree), in the table's order; a row added there appears here with no change.
 ALGORITHMS = [
-    (_enum_id(a), *_DESCRIPTIONS.get(a, (a, f"Algorithm {a} of raytree_core"))) for a in _CORE_NAMES
+    (a.identifier, a.name.replace("-", " "), f"Algorithm {a.name}: {a.description}")
+    for a in table.TABLE
 ]
-# Enum identifier -> the core's name, and back.
-CORE_ALGORITHM = {_enum_id(a): a for a in _CORE_NAMES}
-ENUM_ALGORITHM = {a: _enum_id(a) for a in _CORE_NAMES}
+DEFAULT_ALGORITHM = table.TABLE[0].identifier
+# Enum identifier -> the table's row; -> the core's name, and back.
+ROWS = {a.identifier: a for a in table.TABLE}
+CORE_ALGORITHM = {a.identifier: a.name for a in table.TABLE}
+ENUM_ALGORITHM = {a.name: a.identifier for a in table.TABLE}
+
+
+def row(algorithm):
+    """The table's row for an enum identifier ("B_ADAPTIVE") or a core name ("B-adaptive")."""
+    return ROWS[algorithm] if algorithm in ROWS else table.algorithm(algorithm)
+
+
+def needs_mesh(algorithm):
+    """True when the mesh size n means something for ``algorithm`` (every B-based one)."""
+    return row(algorithm).needs_mesh
+
+
+def label(algorithm, mesh):
+    """ "A", "B n=4", "B-adaptive n=4": the algorithm, with n only where n means something."""
+    a = row(algorithm)
+    return f"{a.name} n={mesh}" if a.needs_mesh else a.name
 
 
 def image_name(algorithm, mesh):
     """The image a render button writes: "RayTree A", "RayTree B n=4", "RayTree B-adaptive n=4"."""
-    label = CORE_ALGORITHM.get(algorithm, algorithm)
-    if label in WITHOUT_MESH:
-        return f"RayTree {label}"
-    return f"RayTree {label} n={mesh}"
+    return f"RayTree {label(algorithm, mesh)}"
 
 
 # Blender 4.5+ wants path properties that accept "//" (relative to the .blend) to say so; older
@@ -62,9 +56,25 @@ _BLEND_RELATIVE = (
 )
 
 
+def _colour(default, name, description):
+    """A linear RGB colour setting (the paper's light and background values)."""
+    return FloatVectorProperty(
+        name=name,
+        subtype="COLOR",
+        size=3,
+        min=0.0,
+        soft_max=1.0,
+        default=default,
+        description=description,
+    )
+
+
 class RayTreeSceneSettings(bpy.types.PropertyGroup):
     algorithm: EnumProperty(
-        name="Algorithm", items=ALGORITHMS, default="A", description="Algorithm used by F12"
+        name="Algorithm",
+        items=ALGORITHMS,
+        default=DEFAULT_ALGORITHM,
+        description="Algorithm used by F12",
     )
     mesh: IntProperty(
         name="Mesh Size",
@@ -121,23 +131,9 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         ],
         default="PAPER",
     )
-    ambient: FloatVectorProperty(
-        name="Ambient",
-        subtype="COLOR",
-        size=3,
-        min=0.0,
-        soft_max=1.0,
-        default=(0.1, 0.1, 0.1),
-        description="The paper's ambient light Ia (linear RGB)",
-    )
-    background: FloatVectorProperty(
-        name="Background",
-        subtype="COLOR",
-        size=3,
-        min=0.0,
-        soft_max=1.0,
-        default=(0.0, 0.0, 0.0),
-        description="Colour of pixels where no polygon is seen (linear RGB)",
+    ambient: _colour((0.1, 0.1, 0.1), "Ambient", "The paper's ambient light Ia (linear RGB)")
+    background: _colour(
+        (0.0, 0.0, 0.0), "Background", "Colour of pixels where no polygon is seen (linear RGB)"
     )
     compare_dir: StringProperty(
         name="Report Folder",
@@ -176,12 +172,12 @@ class RayTreeMaterialSettings(bpy.types.PropertyGroup):
     )
 
 
-CLASSES = (RayTreeSceneSettings, RayTreeMaterialSettings)
+classes = (RayTreeSceneSettings, RayTreeMaterialSettings)
+_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
 
 
 def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
+    _register_classes()
     bpy.types.Scene.raytree = PointerProperty(type=RayTreeSceneSettings)
     bpy.types.Material.raytree = PointerProperty(type=RayTreeMaterialSettings)
 
@@ -189,5 +185,4 @@ def register():
 def unregister():
     del bpy.types.Material.raytree
     del bpy.types.Scene.raytree
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+    _unregister_classes()

@@ -11,7 +11,7 @@ import numpy as np
 
 from .core import core
 from .export import ExportError, export_scene
-from .props import CORE_ALGORITHM, WITHOUT_MESH
+from .props import CORE_ALGORITHM, needs_mesh
 
 # Set to cancel the render in progress (Esc in the modal operator; tests). Cleared when a
 # render ends, so a stale request never cancels the next one.
@@ -55,7 +55,7 @@ def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1):
     kwargs = {"progress": on_progress, "cancel": should_cancel}
     if int(workers) > 1:
         kwargs["workers"] = int(workers)
-    if CORE_ALGORITHM[algorithm] not in WITHOUT_MESH:
+    if needs_mesh(algorithm):
         kwargs["mesh"] = int(mesh)
     t0 = time.perf_counter()
     try:

@@ -5,10 +5,10 @@ from __future__ import annotations
 import bpy
 
 from . import engine
+from .core import table
 from .export import material_to_paper
 from .mesh_compare import last_comparison
-from .operators import COMPARE_CYCLES_IDNAME
-from .props import ALGORITHMS, CORE_ALGORITHM, WITHOUT_MESH, image_name
+from .props import image_name, label, needs_mesh
 
 
 class RayTreePanel:
@@ -33,7 +33,7 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         col = layout.column()
         col.prop(s, "algorithm", text="F12 Algorithm")
         sub = col.column()
-        sub.active = CORE_ALGORITHM[s.algorithm] not in WITHOUT_MESH
+        sub.active = needs_mesh(s.algorithm)
         sub.prop(s, "mesh")
         col.prop(s, "max_depth")
         col.prop(s, "visibility")
@@ -49,34 +49,34 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         )
 
 
-class RAYTREE_PT_buttons(RayTreePanel, bpy.types.Panel):
-    bl_label = "Render into Image"
+class RayTreeRenderSubPanel(RayTreePanel):
     bl_context = "render"
     bl_parent_id = "RAYTREE_PT_render"
+
+
+class RAYTREE_PT_buttons(RayTreeRenderSubPanel, bpy.types.Panel):
+    bl_label = "Render into Image"
 
     def draw(self, context):
         layout = self.layout
         s = context.scene.raytree
+        # A button per algorithm of the core's table, a row per polygon search (the paper's
+        # brute force, then the octree of C and D).
         col = layout.column(align=True)
-        row = col.row(align=True)
-        op = row.operator("raytree.render", text="Render A", icon="RENDER_STILL")
-        op.algorithm, op.mesh = "A", s.mesh
-        op = row.operator("raytree.render", text=f"Render B n={s.mesh}", icon="MESH_GRID")
-        op.algorithm, op.mesh = "B", s.mesh
-        op = col.operator("raytree.render", text=f"Render B adaptive n={s.mesh}")
-        op.algorithm, op.mesh = "B_ADAPTIVE", s.mesh
-        # Any further algorithm of the core (e.g. C and D, A and B with an octree).
-        extra = [item[0] for item in ALGORITHMS if item[0] not in ("A", "B", "B_ADAPTIVE")]
-        if extra:
+        for search in dict.fromkeys(a.search for a in table.TABLE):
             row = col.row(align=True)
-            for enum in extra:
-                op = row.operator("raytree.render", text="Render " + image_name(enum, s.mesh)[8:])
-                op.algorithm, op.mesh = enum, s.mesh
+            for a in (a for a in table.TABLE if a.search == search):
+                op = row.operator(
+                    "raytree.render",
+                    text=f"Render {label(a.identifier, s.mesh)}",
+                    icon="MESH_GRID" if a.needs_mesh else "RENDER_STILL",
+                )
+                op.algorithm, op.mesh = a.identifier, s.mesh
         box = layout.box()
         if s.last_summary:
             box.label(text=s.last_summary, icon="INFO")
         else:
-            box.label(text="No RayTree render yet: images go to " + image_name("A", s.mesh))
+            box.label(text="No RayTree render yet: images go to " + image_name(s.algorithm, s.mesh))
         last = engine.LAST
         if last.get("status") == "ok":
             box.label(text=f"Last F12 ({last['label']}): see the render window stats")
@@ -87,10 +87,8 @@ class RAYTREE_PT_buttons(RayTreePanel, bpy.types.Panel):
         layout.operator("raytree.export_scene", text="Export Scene JSON...", icon="EXPORT")
 
 
-class RAYTREE_PT_compare(RayTreePanel, bpy.types.Panel):
+class RAYTREE_PT_compare(RayTreeRenderSubPanel, bpy.types.Panel):
     bl_label = "Compare"
-    bl_context = "render"
-    bl_parent_id = "RAYTREE_PT_render"
 
     def draw(self, context):
         layout = self.layout
@@ -105,9 +103,10 @@ class RAYTREE_PT_compare(RayTreePanel, bpy.types.Panel):
             for line in last["lines"]:
                 col.label(text=line)
             col.label(text=f"Report: {last['folder']}", icon="FILE_FOLDER")
-        # The Cycles comparison (its own module, cycles_compare.py) owns this operator; without
-        # that module a stand-in reports that it is not available.
-        layout.operator(COMPARE_CYCLES_IDNAME, text="Compare with Cycles", icon="SHADING_RENDERED")
+        # The Cycles comparison's operator is cycles_compare.py's.
+        layout.operator(
+            "raytree.compare_cycles", text="Compare with Cycles", icon="SHADING_RENDERED"
+        )
         # cycles_compare.py keeps its last result's numbers in scene.raytree["last_cycles_compare"].
         cycles = s.get("last_cycles_compare")
         if isinstance(cycles, str) and cycles:
@@ -145,14 +144,5 @@ class RAYTREE_PT_material(RayTreePanel, bpy.types.Panel):
             )
 
 
-CLASSES = (RAYTREE_PT_render, RAYTREE_PT_buttons, RAYTREE_PT_compare, RAYTREE_PT_material)
-
-
-def register():
-    for cls in CLASSES:
-        bpy.utils.register_class(cls)
-
-
-def unregister():
-    for cls in reversed(CLASSES):
-        bpy.utils.unregister_class(cls)
+classes = (RAYTREE_PT_render, RAYTREE_PT_buttons, RAYTREE_PT_compare, RAYTREE_PT_material)
+register, unregister = bpy.utils.register_classes_factory(classes)

@@ -70,7 +70,8 @@ def blend_given_to_blender():
     return blends[0] if blends else None
 
 
-def main():
+def arguments():
+    """The command line, checked before Blender loads anything: (args, the .blend)."""
     if in_blender_binary():
         args = parse(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else [])
         if args.blend:
@@ -92,19 +93,17 @@ def main():
         check_writable(args.stats, "--stats", (".json",))
     if args.aov_polygon:
         check_writable(args.aov_polygon, "--aov-polygon", (".npy",))
+    return args, blend
 
+
+def render(args, blend):
+    """Register the add-on, open ``blend`` (bpy module), render it as F12 does: engine.LAST."""
     import bpy
 
-    if REPO not in sys.path:
-        sys.path.insert(0, REPO)
     import addon
     from addon import engine
-    from addon.core import core
-    from addon.props import CORE_ALGORITHM
+    from addon.props import ENUM_ALGORITHM
 
-    names = list(CORE_ALGORITHM.values())
-    if args.algorithm not in names:
-        raise BadInput(f"--algorithm: unknown '{args.algorithm}' (one of {', '.join(names)})")
     # Registered before the file is opened (bpy module), so Blender finds the file's engine.
     addon.register()
     try:
@@ -118,7 +117,7 @@ def main():
             raise BadInput(f"{blend}: Blender could not open it")
         scene = bpy.context.scene
         scene.render.engine = "RAYTREE"
-        scene.raytree.algorithm = {v: k for k, v in CORE_ALGORITHM.items()}[args.algorithm]
+        scene.raytree.algorithm = ENUM_ALGORITHM[args.algorithm]
         scene.raytree.mesh = args.mesh
         scene.raytree.workers = args.workers
         try:
@@ -126,17 +125,28 @@ def main():
         except RuntimeError as exc:  # Blender 5 raises the engine's ERROR report; LAST has it
             if engine.LAST.get("status") != "error":
                 engine.LAST.update(status="error", message=str(exc).strip().splitlines()[-1])
-        last = dict(engine.LAST)
+        return dict(engine.LAST)
     finally:
         addon.unregister()
+
+
+def main():
+    args, blend = arguments()
+    import bpy  # noqa: F401  first: the bpy module puts Blender's own modules on sys.path
+
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    from addon.core import imageio, table
+
+    if args.algorithm not in table.NAMES:
+        names = ", ".join(table.NAMES)
+        raise BadInput(f"--algorithm: unknown '{args.algorithm}' (one of {names})")
+    last = render(args, blend)
     if last.get("status") == "error":
         raise BadInput(f"{blend}: {last['message']}")
     if last.get("status") != "ok":
         print(f"{PROG}: {blend}: the render was {last.get('status') or 'not run'}", file=sys.stderr)
         return 1
-    from importlib import import_module
-
-    imageio = import_module(core.__name__ + ".io.imageio")
     result = last["result"]
     for text in last.get("warnings", []):
         print(f"{PROG}: warning: {text}", file=sys.stderr)

@@ -516,15 +516,15 @@ def check_render_operators_create_named_images():
     bpy.ops.raytree.render(algorithm="A")
     assert len(bpy.data.images) == count, "a second render reuses RayTree's image"
     if not core_supports("B"):
-        raise Skip("this core has no Algorithm B yet (issue 3): B images not checked")
+        raise Skip("this core has no Algorithm B: B images not checked")
     assert bpy.ops.raytree.render(algorithm="B", mesh=4) == {"FINISHED"}
     b4 = rendering.find_own_image("RayTree B n=4")
     assert b4 is not None and b4.name == "RayTree B n=4" and tuple(b4.size) == (W, H)
     if core_supports("B-adaptive"):
         bpy.ops.raytree.render(algorithm="B_ADAPTIVE", mesh=3)
         assert rendering.find_own_image("RayTree B-adaptive n=3") is not None
-    # Every further algorithm the core lists (issue 8's C and D) is in the enum and renders into
-    # its image: C (A with an octree) per pixel, "RayTree C"; others with n, "RayTree D n=3".
+    # Every further algorithm the core lists (C and D, with the octree) is in the enum and
+    # renders into its image: C (A with an octree) per pixel, "RayTree C"; D with n, "D n=3".
     core_scene = core.load_scene(exported())
     for name in core.ALGORITHMS:
         if name in ("A", "B", "B-adaptive"):
@@ -630,27 +630,13 @@ def check_compare_mesh_sizes(tmp):
 
 
 def check_compare_cycles_button():
-    import importlib.util
-
-    import addon
+    from addon import cycles_compare
 
     props = bpy.ops.raytree.compare_cycles.get_rna_type()
     assert props is not None, "the panel's Compare with Cycles button has an operator"
-    if importlib.util.find_spec("addon.cycles_compare") is not None:
-        # Wired: the module's own operator is the one registered, not the stand-in (what it
-        # does is tested with it, tests/cycles).
-        from addon import cycles_compare
-
-        assert not addon._stand_in, "cycles_compare.py is present but the stand-in is registered"
-        assert bpy.types.RAYTREE_OT_compare_cycles.__module__ == cycles_compare.__name__
-        return
-    room()
-    try:
-        bpy.ops.raytree.compare_cycles()
-    except RuntimeError as exc:
-        assert "not available" in str(exc), str(exc)
-    else:
-        raise AssertionError("without cycles_compare.py the button must report it is missing")
+    # The add-on always ships the Cycles comparison: the operator registered is that module's
+    # own (what it does is tested with it, tests/cycles).
+    assert bpy.types.RAYTREE_OT_compare_cycles.__module__ == cycles_compare.__name__
 
 
 # ---------------------------------------------------------------- the user's data

@@ -8,14 +8,28 @@ sys.path: the add-on must run from what the zip holds (its vendored core).
 """
 
 import json
+import re
 import sys
 import traceback
+import zipfile
 
 argv = sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else sys.argv[1:]
 zip_path, out_path = argv[0], argv[1]
 steps = []
 report = {"ok": False, "steps": steps}
+
+
+def manifest_id(path):
+    """The add-on's name once installed: the id in the zip's blender_manifest.toml (in the zip's
+    one folder, raytree/, or at its root as Blender's extension tool builds it)."""
+    with zipfile.ZipFile(path) as zf:
+        name = next(n for n in zf.namelist() if n.split("/")[-1] == "blender_manifest.toml")
+        text = zf.read(name).decode("utf-8")
+    return re.search(r'^id\s*=\s*"([^"]+)"', text, re.M).group(1)
+
+
 try:
+    package = manifest_id(zip_path)
     import bpy  # noqa: I001  first: the bpy module puts Blender's own modules on sys.path
     import addon_utils
 
@@ -23,11 +37,11 @@ try:
         bpy.ops.extensions.package_install_files(
             filepath=zip_path, repo="user_default", enable_on_install=True
         )
-        module = "bl_ext.user_default.raytree"
+        module = f"bl_ext.user_default.{package}"
         steps.append("installed as an extension")
     else:
         bpy.ops.preferences.addon_install(filepath=zip_path)
-        module = "raytree"
+        module = package
         bpy.ops.preferences.addon_enable(module=module)
         steps.append("installed from Preferences > Add-ons > Install")
     assert addon_utils.check(module)[1], f"{module} is not enabled"

@@ -152,16 +152,23 @@ def test_render_blend_errors_with_bpy_module(tmp_path):
     )
 
 
-@pytest.fixture(scope="module")
-def addon_zip(tmp_path_factory):
-    out = tmp_path_factory.mktemp("zip") / "raytree.zip"
+def build_zip(*args):
+    """Run scripts/build_addon_zip.py; the path it printed."""
     proc = subprocess.run(
-        [sys.executable, os.path.join(REPO, "scripts", "build_addon_zip.py"), "--out", str(out)],
+        [sys.executable, os.path.join(REPO, "scripts", "build_addon_zip.py"), *args],
         capture_output=True,
         text=True,
-        timeout=120,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr
+    return proc.stdout.strip()
+
+
+@pytest.fixture(scope="module")
+def addon_zip(tmp_path_factory):
+    """The Blender 3.4+ zip: everything in one folder, raytree/, with the core vendored."""
+    out = tmp_path_factory.mktemp("zip") / "raytree.zip"
+    build_zip("--out", str(out))
     import zipfile
 
     names = zipfile.ZipFile(out).namelist()
@@ -171,48 +178,52 @@ def addon_zip(tmp_path_factory):
     return out
 
 
-@pytest.mark.blender_cli
-def test_zip_installs_from_preferences_in_blender_34(blender_cli, addon_zip, tmp_path):
+@pytest.fixture(scope="module")
+def extension_zip(tmp_path_factory):
+    """The 4.2+ extension built and validated by Blender's own tool (tests/addon/
+    test_packaging.py checks what it holds)."""
+    import build_addon_zip
+
+    if build_addon_zip.find_blender_ext() is None:
+        pytest.skip("Blender's extension tool (blender_ext.py, Blender 4.2+) is not installed")
+    return build_zip("--extension", "--out-dir", str(tmp_path_factory.mktemp("extension")))
+
+
+def install(cmd, tmp_path, env):
+    """Run install_zip.py (the command ends with the zip): the steps it went through."""
     report = tmp_path / "report.json"
-    env = dict(os.environ, BLENDER_USER_SCRIPTS=str(tmp_path / "scripts"))
     proc = subprocess.run(
-        [
-            blender_cli,
-            "-b",
-            "--factory-startup",
-            "--python",
-            os.path.join(HERE, "install_zip.py"),
-            "--",
-            str(addon_zip),
-            str(report),
-        ],
+        [*cmd, str(report)],
         capture_output=True,
         text=True,
         timeout=300,
-        env=env,
+        env=dict(os.environ, **env),
         cwd=str(tmp_path),
     )
+    assert report.exists(), proc.stderr[-2000:]
     result = json.loads(report.read_text())
     assert result["ok"], result.get("error") or proc.stderr[-2000:]
-    assert "core: raytree.raytree_core" in result["steps"]
+    return result["steps"]
+
+
+@pytest.mark.blender_cli
+def test_zip_installs_from_preferences_in_blender_34(blender_cli, addon_zip, tmp_path):
+    script = os.path.join(HERE, "install_zip.py")
+    cmd = [blender_cli, "-b", "--factory-startup", "--python", script, "--", str(addon_zip)]
+    steps = install(cmd, tmp_path, {"BLENDER_USER_SCRIPTS": str(tmp_path / "scripts")})
+    assert "core: raytree.raytree_core" in steps
 
 
 @pytest.mark.blender
 @needs_bpy
-def test_zip_installs_as_extension_in_blender_50(addon_zip, tmp_path):
-    report = tmp_path / "report.json"
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(tmp_path / "user"))
-    proc = subprocess.run(
-        [sys.executable, os.path.join(HERE, "install_zip.py"), str(addon_zip), str(report)],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=env,
-        cwd=str(tmp_path),
-    )
-    result = json.loads(report.read_text())
-    assert result["ok"], result.get("error") or proc.stderr[-2000:]
-    assert "core: bl_ext.user_default.raytree.raytree_core" in result["steps"]
+@pytest.mark.parametrize("kind", ["addon_zip", "extension_zip"])
+def test_zip_installs_as_extension_in_blender_50(kind, request, tmp_path):
+    """Both zips install from Get Extensions > Install from Disk: the 3.4 one (Blender finds
+    the manifest in its one folder) and the one Blender's tool builds."""
+    path = request.getfixturevalue(kind)
+    cmd = [sys.executable, os.path.join(HERE, "install_zip.py"), str(path)]
+    steps = install(cmd, tmp_path, {"BLENDER_USER_RESOURCES": str(tmp_path / "user")})
+    assert "core: bl_ext.user_default.raytree.raytree_core" in steps
 
 
 @pytest.mark.blender_cli
