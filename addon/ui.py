@@ -60,12 +60,13 @@ class RAYTREE_PT_buttons(RayTreeRenderSubPanel, bpy.types.Panel):
     def draw(self, context):
         layout = self.layout
         s = context.scene.raytree
-        # A button per algorithm of the core's table, a row per polygon search (the paper's
-        # brute force, then the octree of C and D).
+        # A button per algorithm of the core's table, a row per kind: the paper's A and B, then
+        # B-adaptive, then C and D with the octree (rows of two fit the panel's width).
         col = layout.column(align=True)
-        for search in dict.fromkeys(a.search for a in table.TABLE):
+        kinds = dict.fromkeys((a.search, a.adaptive) for a in table.TABLE)
+        for kind in kinds:
             row = col.row(align=True)
-            for a in (a for a in table.TABLE if a.search == search):
+            for a in (a for a in table.TABLE if (a.search, a.adaptive) == kind):
                 op = row.operator(
                     "raytree.render",
                     text=f"Render {label(a.identifier, s.mesh)}",
