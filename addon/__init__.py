@@ -1,10 +1,8 @@
 """RayTree: the ray tracer of da Cunha and Freitas (1987) as a Blender render engine.
 
 Everything that touches bpy lives in this package; the renderer itself is raytree_core (numpy
-only), which sees nothing but the scene contract dict that export.py builds.
+only), which sees nothing but the scene contract dict that export/ builds.
 """
-
-from . import cycles_compare, engine, mesh_compare, operators, props, ui
 
 # Blender reads bl_info (3.4) and blender_manifest.toml (4.2+) without importing this file, so
 # both hold literal copies of the version in raytree_core/__init__.py (tests/addon/
@@ -20,16 +18,21 @@ bl_info = {
     "category": "Render",
 }
 
-# Registered in this order, unregistered in the reverse one: the properties first (the engine
-# and the panels read them), the panels last.
-modules = (props, engine, operators, mesh_compare, cycles_compare, ui)
+
+def modules():
+    """The modules that register classes, in order: the properties first (the engine and the
+    panels read them), the panels last. Imported here, not at the top, so that the package's
+    bpy-free parts (mapping.py, cycles_report.py) import without Blender."""
+    from . import cycles_compare, engine, mesh_compare, operators, props, ui
+
+    return (props, engine, operators, mesh_compare, cycles_compare, ui)
 
 
 def register():
-    for module in modules:
+    for module in modules():
         module.register()
 
 
 def unregister():
-    for module in reversed(modules):
+    for module in reversed(modules()):
         module.unregister()
