@@ -1,0 +1,179 @@
+"""Scenes built in code as scene JSON dicts (the contract of geometry/scene.py): the shared
+shape of a scene, its camera and its materials, the benchmark's synthetic terrain, and the
+hand-made sample room of blend_samples/room.json. The standard library and numpy only; the
+key order is the one the committed JSON files were written with, so they come out the same."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+MATERIAL_KEYS = ("name", "color", "ka", "kd", "ks", "shininess", "kt", "ior")
+
+
+def material_json(name, color, ka, kd, ks, shininess, kt=0.0, ior=1.0) -> dict:
+    """A material of the paper's model: ambient, diffuse, specular (Phong), transmission."""
+    return dict(zip(MATERIAL_KEYS, (name, color, ka, kd, ks, shininess, kt, ior), strict=True))
+
+
+def camera_json(eye, look_at, up, fov_deg, width, height) -> dict:
+    return {
+        "eye": eye,
+        "look_at": look_at,
+        "up": up,
+        "fov_deg": fov_deg,
+        "width": width,
+        "height": height,
+    }
+
+
+def scene_json(camera, materials, meshes, lights, background, ambient, max_depth, head=None):
+    """A whole scene; ``head`` (name, description) goes between the version and the camera."""
+    return {
+        "format": "raytree-scene",
+        "version": 1,
+        **(head or {}),
+        "camera": camera,
+        "background": background,
+        "ambient": ambient,
+        "max_depth": max_depth,
+        "materials": materials,
+        "meshes": meshes,
+        "lights": lights,
+    }
+
+
+# ---------------------------------------------------------------- the benchmark's terrain
+
+
+def _terrain_mesh(n_polygons):
+    """About ``n_polygons - 5`` triangles: a grid of nx x ny quads cut in two (planar)."""
+    tri = max(2, n_polygons - 5)
+    ny = max(1, int(round(np.sqrt(tri / 2 * 3 / 4))))
+    nx = max(1, int(round(tri / 2 / ny)))
+    X, Y = np.meshgrid(np.linspace(-8, 8, nx + 1), np.linspace(-6, 6, ny + 1), indexing="xy")
+    Z = 0.6 * np.sin(X * 1.3) * np.cos(Y * 1.1) + 0.25 * np.sin(3.1 * X + 2.3 * Y)
+    verts = np.stack([X, Y, Z], -1).reshape(-1, 3)
+    idx = np.arange((nx + 1) * (ny + 1)).reshape(ny + 1, nx + 1)
+    a, b = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel()
+    c, d = idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    return {"name": "terrain", "vertices": verts.tolist(), "faces": faces.tolist()}
+
+
+def terrain_scene(n_polygons, width=640, height=480, depth=2, lights=2):
+    """About ``n_polygons`` polygons: a rolling terrain of triangles (ks = 0.3, so every hit
+    spawns a reflected ray) inside a box of five walls, seen from inside, ``lights`` point
+    lights."""
+    L = 10.0
+    box = [[-L, -L, -2], [L, -L, -2], [L, L, -2], [-L, L, -2]]
+    box += [[-L, -L, 8], [L, -L, 8], [L, L, 8], [-L, L, 8]]
+    walls = [[0, 3, 2, 1], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+
+    def mat(name, color, ks):
+        return {"name": name, "color": color, "ka": 0.2, "kd": 0.7, "ks": ks}
+
+    return scene_json(
+        camera_json([0, -9.5, 6], [0, 0, 0], [0, 0, 1], 60, width, height),
+        [mat("ground", [0.5, 0.7, 0.4], 0.3), mat("wall", [0.8, 0.7, 0.6], 0.0)],
+        [
+            _terrain_mesh(n_polygons),
+            {"name": "box", "vertices": box, "faces": walls, "material": 1},
+        ],
+        [
+            {"type": "point", "position": [4 * (-1) ** i, -3 + 2 * i, 6], "intensity": 0.6}
+            for i in range(lights)
+        ],
+        background=[0.05, 0.05, 0.08],
+        ambient=[0.1, 0.1, 0.1],
+        max_depth=depth,
+    )
+
+
+# ---------------------------------------------------------------- the sample room
+
+
+def box(cx, cy, z0, sx, sy, sz, material):
+    x0, x1, y0, y1, z1 = cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2, z0 + sz
+    v = [[x0, y0, z0], [x1, y0, z0], [x1, y1, z0], [x0, y1, z0]]
+    v += [[x0, y0, z1], [x1, y0, z1], [x1, y1, z1], [x0, y1, z1]]
+    # outward normals by right-handed winding
+    f = [[0, 3, 2, 1], [4, 5, 6, 7], [0, 1, 5, 4], [1, 2, 6, 5], [2, 3, 7, 6], [3, 0, 4, 7]]
+    return {"name": "box", "vertices": v, "faces": f, "material": material}
+
+
+def prism(cx, cy, z0, radius, height, sides, material):
+    ring = [
+        [
+            cx + radius * math.cos(2 * math.pi * k / sides),
+            cy + radius * math.sin(2 * math.pi * k / sides),
+        ]
+        for k in range(sides)
+    ]
+    v = [[x, y, z0] for x, y in ring] + [[x, y, z0 + height] for x, y in ring]
+    bottom = list(range(sides - 1, -1, -1))
+    top = list(range(sides, 2 * sides))
+    sides_f = [[k, (k + 1) % sides, sides + (k + 1) % sides, sides + k] for k in range(sides)]
+    return {"name": "prism", "vertices": v, "faces": [bottom, top, *sides_f], "material": material}
+
+
+def quad(name, corners, material):
+    return {"name": name, "vertices": corners, "faces": [[0, 1, 2, 3]], "material": material}
+
+
+# name, colour, ka, kd, ks, shininess, kt, ior
+ROOM_MATERIALS = (
+    ("floor", [0.75, 0.7, 0.6], 1.0, 0.8, 0.1, 20.0, 0.0, 1.0),
+    ("wall", [0.6, 0.7, 0.8], 1.0, 0.8, 0.0, 10.0, 0.0, 1.0),
+    ("mirror", [0.9, 0.9, 0.9], 0.2, 0.1, 0.9, 80.0, 0.0, 1.0),
+    ("glass", [0.7, 0.9, 0.8], 0.3, 0.2, 0.2, 60.0, 0.6, 1.3),
+    ("red", [0.85, 0.2, 0.15], 1.0, 0.8, 0.3, 30.0, 0.0, 1.0),
+    ("blue", [0.2, 0.3, 0.85], 1.0, 0.8, 0.4, 40.0, 0.0, 1.0),
+)
+
+
+def _room_meshes():
+    return [
+        quad("floor", [[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]], 0),
+        quad("back wall", [[-3, 3, 0], [3, 3, 0], [3, 3, 3], [-3, 3, 3]], 1),
+        quad("left wall", [[-3, -3, 0], [-3, 3, 0], [-3, 3, 3], [-3, -3, 3]], 1),
+        quad(
+            "mirror",
+            [[-2.98, -1.2, 0.4], [-2.98, 1.8, 0.4], [-2.98, 1.8, 2.2], [-2.98, -1.2, 2.2]],
+            2,
+        ),
+        quad(
+            "glass sheet",
+            [[0.2, -1.2, 0.0], [1.6, -0.6, 0.0], [1.6, -0.6, 1.6], [0.2, -1.2, 1.6]],
+            3,
+        ),
+        box(-0.9, 0.8, 0.0, 1.0, 1.0, 1.0, 4),
+        prism(1.3, 1.3, 0.0, 0.6, 1.4, 6, 5),
+    ]
+
+
+def room(width=320, height=240):
+    """A room (floor, back and left walls) with a mirror on the left wall, a transparent
+    sheet, a box and a hexagonal prism (n-gon caps), under a point lamp and a spot lamp."""
+    lights = [
+        {"type": "point", "position": [1.5, -2.0, 2.8], "color": [1.0, 1.0, 1.0], "intensity": 0.7},
+        {
+            "type": "spot",
+            "position": [-0.5, -0.5, 2.9],
+            "direction": [-0.1, 0.35, -1.0],
+            "angle_deg": 50.0,
+            "blend": 0.2,
+            "color": [1.0, 0.95, 0.8],
+            "intensity": 0.6,
+        },
+    ]
+    return scene_json(
+        camera_json([1.6, -5.6, 1.9], [-0.2, 0.6, 0.9], [0, 0, 1], 55.0, width, height),
+        [material_json(*m) for m in ROOM_MATERIALS],
+        _room_meshes(),
+        lights,
+        background=[0.02, 0.02, 0.03],
+        ambient=[0.12, 0.12, 0.12],
+        max_depth=3,
+    )
