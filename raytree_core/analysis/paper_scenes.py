@@ -525,7 +525,7 @@ def polygon_count(scene: dict) -> int:
 
 def light_kinds(scene: dict) -> dict:
     kinds: dict = {}
-    for lt in scene["lights"]:
+    for lt in scene.get("lights", []):
         kinds[lt["type"]] = kinds.get(lt["type"], 0) + 1
     return kinds
 

@@ -1,4 +1,5 @@
-"""scripts/paper_tables.py and the eight scenes of the paper's Table 3 (blend_samples/).
+"""scripts/paper_tables.py (raytree_core/analysis/paper_tables.py) and the eight scenes of the
+paper's Table 3 (blend_samples/).
 
 The expectations come from the paper (its Table 3 typed in below) and from the definition of
 Algorithm B's cells, recomputed here with a pinhole camera of our own: a polygon's cells are
@@ -127,11 +128,8 @@ def test_scenes_7_and_8_differ_from_4_only_in_lights_and_depth():
 
 def test_script_holds_the_papers_numbers():
     """The numbers the script prints as the paper's are those of the paper's CSV."""
-    sys.path.insert(0, os.path.join(REPO, "scripts"))
-    try:
-        import paper_tables
-    finally:
-        sys.path.pop(0)
+    from raytree_core.analysis import paper_tables
+
     with open(SEED_CSV, encoding="utf-8") as fh:
         for row in csv.DictReader(fh):
             k = int(row["scene"])
