@@ -9,6 +9,7 @@ DIR/error_vs_time.png (matplotlib) and a difference heat map per render.
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 
@@ -16,7 +17,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from raytree_core import SceneError, load_scene  # noqa: E402
 from raytree_core.analysis.compare import DEFAULT_SIZES, compare_mesh_sizes  # noqa: E402
-from raytree_core.io.cli import OneLineParser  # noqa: E402
+from raytree_core.io.cliutil import OneLineParser, UsageError, error  # noqa: E402
+
+PROG = "compare_mesh_sizes"
 
 
 def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
@@ -84,7 +87,7 @@ def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
     plt.close(fig)
 
 
-def main(argv=None) -> int:
+def _parser() -> OneLineParser:
     p = OneLineParser(description="error against run time of B's mesh sizes")
     p.add_argument("scene")
     p.add_argument("--sizes", default=",".join(map(str, DEFAULT_SIZES)))
@@ -93,30 +96,40 @@ def main(argv=None) -> int:
     p.add_argument("--height", type=int)
     p.add_argument("--repeats", type=int, default=1, help="time each render K times, keep the best")
     p.add_argument("--no-adaptive", action="store_true")
-    args = p.parse_args(argv)
-    try:
-        sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
-    except ValueError:
-        print(
-            f"compare_mesh_sizes: error: --sizes: not a list of integers: {args.sizes}",
-            file=sys.stderr,
-        )
-        return 2
-    if not sizes or min(sizes) < 1:
-        print("compare_mesh_sizes: error: --sizes: mesh sizes must be >= 1", file=sys.stderr)
-        return 2
-    try:
-        import json
+    return p
 
-        if args.width or args.height:
-            with open(args.scene) as fh:
-                data = json.load(fh)
-            data["camera"]["width"] = args.width or data["camera"]["width"]
-            data["camera"]["height"] = args.height or data["camera"]["height"]
-            scene = load_scene(data)
-            scene.source = args.scene
-        else:
-            scene = load_scene(args.scene)
+
+def _sizes(text: str) -> list[int]:
+    try:
+        sizes = [int(s) for s in text.split(",") if s.strip()]
+    except ValueError:
+        raise UsageError(f"--sizes: not a list of integers: {text}") from None
+    if not sizes or min(sizes) < 1:
+        raise UsageError("--sizes: mesh sizes must be >= 1")
+    return sizes
+
+
+def _scene(args):
+    """The scene, at --width x --height when given (the field of view kept)."""
+    if not (args.width or args.height):
+        return load_scene(args.scene)
+    with open(args.scene) as fh:
+        data = json.load(fh)
+    data["camera"]["width"] = args.width or data["camera"]["width"]
+    data["camera"]["height"] = args.height or data["camera"]["height"]
+    scene = load_scene(data)
+    scene.source = args.scene
+    return scene
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        sizes = _sizes(args.sizes)
+    except UsageError as exc:
+        return error(PROG, exc)
+    try:
+        scene = _scene(args)
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
@@ -128,15 +141,13 @@ def main(argv=None) -> int:
 
         plot = plot_error_vs_time
     except ImportError:
-        print(
-            "compare_mesh_sizes: matplotlib is not installed: no error_vs_time.png", file=sys.stderr
-        )
+        print(f"{PROG}: matplotlib is not installed: no error_vs_time.png", file=sys.stderr)
         plot = None
 
     def progress(f, what):
-        print(f"compare_mesh_sizes: {f * 100:5.1f}% {what}", file=sys.stderr)
+        print(f"{PROG}: {f * 100:5.1f}% {what}", file=sys.stderr)
 
-    results = compare_mesh_sizes(
+    compare_mesh_sizes(
         scene,
         sizes,
         args.out,
@@ -151,7 +162,6 @@ def main(argv=None) -> int:
         f"wrote {args.out}/results.json, report.md" + (", error_vs_time.png" if plot else ""),
         file=sys.stderr,
     )
-    del results
     return 0
 
 

@@ -94,34 +94,13 @@ def compare_mesh_sizes(
         if progress is not None:
             progress(k / total, what)
 
-    # Each render's time is its best over ``repeats`` runs, taken in rounds (A, every B, then
-    # again): a slow spell of the machine then touches every render alike instead of all the
-    # runs of one, so the ratios between them hold steadier. The images of the first round
-    # are the ones compared (the renders are deterministic).
-    first, best = {}, {}
-    for r in range(rounds):
-        for k, (alg, n) in enumerate(configs):
-            step(r * len(configs) + k, f"{alg} n={n}" + (f", run {r + 1}" if rounds > 1 else ""))
-            t0 = time.perf_counter()
-            res = render(scene, algorithm=alg, mesh=n)
-            best[alg, n] = min(best.get((alg, n), np.inf), time.perf_counter() - t0)
-            if r == 0:
-                first[alg, n] = res
-                if on_result is not None:
-                    on_result(alg, n, res)
+    first, best = _timed_rounds(scene, configs, rounds, step, on_result)
     ref, t_ref = first["A", 1], best["A", 1]
     band = silhouette_band(ref.polygon_ids)
     records = [_record(alg, n, first[alg, n], best[alg, n], ref, t_ref, band) for alg, n in configs]
     images = {key: first[key].image for key in runs}
     t1_mesh = table1_mesh if ("B", table1_mesh) in images else (sizes[0] if sizes else None)
-    table1 = []
-    if t1_mesh is not None:
-        b_img = images[("B", t1_mesh)]
-        for r, c in table1_pixels(scene, ref.polygon_ids, t1_mesh):
-            a_val = float(ref.image[r, c].mean())
-            b_val = float(b_img[r, c].mean())
-            pct = abs(a_val - b_val) / a_val * 100 if a_val > 0 else 0.0
-            table1.append({"pixel": [r, c], "A": a_val, "B": b_val, "difference_pct": pct})
+    table1 = [] if t1_mesh is None else _table1(scene, ref, images[("B", t1_mesh)], t1_mesh)
     results = {
         "scene": scene.source,
         "image": {"width": scene.camera.width, "height": scene.camera.height},
@@ -137,6 +116,37 @@ def compare_mesh_sizes(
         _write(results, out_dir, ref, images, plot)
     step(total, "done")
     return results
+
+
+def _timed_rounds(scene, configs, rounds, step, on_result):
+    """Each render's time is its best over ``rounds`` runs, taken in rounds (A, every B, then
+    again): a slow spell of the machine then touches every render alike instead of all the
+    runs of one, so the ratios between them hold steadier. The results kept are those of the
+    first round (the renders are deterministic)."""
+    first, best = {}, {}
+    for r in range(rounds):
+        for k, (alg, n) in enumerate(configs):
+            step(r * len(configs) + k, f"{alg} n={n}" + (f", run {r + 1}" if rounds > 1 else ""))
+            t0 = time.perf_counter()
+            res = render(scene, algorithm=alg, mesh=n)
+            best[alg, n] = min(best.get((alg, n), np.inf), time.perf_counter() - t0)
+            if r == 0:
+                first[alg, n] = res
+                if on_result is not None:
+                    on_result(alg, n, res)
+    return first, best
+
+
+def _table1(scene, ref, b_img, mesh) -> list[dict]:
+    """A's and B's colours (mean of RGB) at the pixels of ``table1_pixels``, as the paper's
+    Table 1, with their difference relative to A in %."""
+    out = []
+    for r, c in table1_pixels(scene, ref.polygon_ids, mesh):
+        a_val = float(ref.image[r, c].mean())
+        b_val = float(b_img[r, c].mean())
+        pct = abs(a_val - b_val) / a_val * 100 if a_val > 0 else 0.0
+        out.append({"pixel": [r, c], "A": a_val, "B": b_val, "difference_pct": pct})
+    return out
 
 
 def _record(alg, n, res, seconds, ref, t_ref, band) -> dict:
