@@ -22,6 +22,26 @@ from raytree_core.io.cliutil import OneLineParser, UsageError, error  # noqa: E4
 PROG = "compare_mesh_sizes"
 
 
+def _plot_runs(ax, recs_all, metric, floor) -> None:
+    """B's points and labels above, B-adaptive's below, so that equal points stay readable."""
+    for alg, style, offset in (("B", "o-", (4, 4)), ("B-adaptive", "s--", (4, -11))):
+        recs = [r for r in recs_all if r["algorithm"] == alg]
+        if not recs:
+            continue
+        xs = [r["seconds"] for r in recs]
+        ys = [max(r["errors"][metric], floor) for r in recs]
+        ax.plot(xs, ys, style, label=alg)
+        for r, x, y in zip(recs, xs, ys, strict=True):
+            exact = r["errors"][metric] == 0
+            ax.annotate(
+                f"n={r['mesh']}" + (" (exact)" if exact else ""),
+                (x, y),
+                textcoords="offset points",
+                xytext=offset,
+                fontsize=8,
+            )
+
+
 def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
     """Error (log scale) against seconds, one labelled point per render."""
     import matplotlib
@@ -48,23 +68,7 @@ def plot_error_vs_time(results: dict, path: str, metric: str = "rmse") -> None:
     recs_all = [r for r in results["records"] if r["algorithm"] != "A"]
     positive = [r["errors"][metric] for r in recs_all if r["errors"][metric] > 0]
     floor = min(positive) / 10 if positive else 1e-6
-    # B's labels above its points, B-adaptive's below, so that equal points stay readable.
-    for alg, style, offset in (("B", "o-", (4, 4)), ("B-adaptive", "s--", (4, -11))):
-        recs = [r for r in recs_all if r["algorithm"] == alg]
-        if not recs:
-            continue
-        xs = [r["seconds"] for r in recs]
-        ys = [max(r["errors"][metric], floor) for r in recs]
-        ax.plot(xs, ys, style, label=alg)
-        for r, x, y in zip(recs, xs, ys, strict=True):
-            exact = r["errors"][metric] == 0
-            ax.annotate(
-                f"n={r['mesh']}" + (" (exact)" if exact else ""),
-                (x, y),
-                textcoords="offset points",
-                xytext=offset,
-                fontsize=8,
-            )
+    _plot_runs(ax, recs_all, metric, floor)
     ax.axhline(floor, color="grey", ls=":", lw=1)
     ax.annotate(
         "error 0 (exact)",

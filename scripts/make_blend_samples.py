@@ -224,8 +224,9 @@ SAMPLES = {f.__name__: f for f in (room_mirror, area_lamp, ngons_subsurf, instan
 
 
 def fail(message):
-    print(f"make_blend_samples: error: {message}", file=sys.stderr)
-    sys.exit(2)
+    from raytree_core.io.cliutil import error
+
+    sys.exit(error("make_blend_samples", message))
 
 
 def main():

@@ -52,6 +52,7 @@ from raytree_core.analysis.paper_scenes import (  # noqa: E402
     TOLERANCE,
     build,
     fit_fov,
+    material_slots,
     polygon_count,
     primary_rays,
     scene_numbers,
@@ -119,6 +120,55 @@ def _look_matrix(Matrix, eye, forward, up):
     )
 
 
+def _blend_meshes(bpy, sc, scene) -> None:
+    """One object a mesh, its n-gons kept, with a slot for each material its faces use."""
+    mats = [_blend_material(bpy, e) for e in scene["materials"]]
+    for entry in scene["meshes"]:
+        data = bpy.data.meshes.new(entry["name"])
+        data.from_pydata(
+            [tuple(v) for v in entry["vertices"]], [], [tuple(f) for f in entry["faces"]]
+        )
+        used, indices = material_slots(entry)
+        for g in used:
+            data.materials.append(mats[g])
+        data.polygons.foreach_set("material_index", indices)
+        data.update()
+        obj = bpy.data.objects.new(entry["name"], data)
+        sc.collection.objects.link(obj)
+
+
+def _blend_lights(bpy, Matrix, sc, lights) -> None:
+    for i, lt in enumerate(lights):
+        kind = {"point": "POINT", "spot": "SPOT"}[lt["type"]]
+        name = f"{lt['type']} {i + 1}"
+        light = bpy.data.lights.new(name, kind)
+        light.color = lt["color"]
+        light.energy = 1000.0 * lt["intensity"]  # the add-on's 1000 W = intensity 1
+        light.shadow_soft_size = 0.0  # the paper's hard shadows
+        obj = bpy.data.objects.new(name, light)
+        if kind == "SPOT":
+            light.spot_size = math.radians(lt["angle_deg"])
+            light.spot_blend = lt["blend"]
+            obj.matrix_world = _look_matrix(Matrix, lt["position"], lt["direction"], [0, 0, 1])
+        else:
+            obj.location = lt["position"]
+        sc.collection.objects.link(obj)
+
+
+def _blend_camera(bpy, Matrix, sc, cam) -> None:
+    """Horizontal sensor fit: fov_deg is the full horizontal angle."""
+    data = bpy.data.cameras.new("Camera")
+    data.sensor_fit = "HORIZONTAL"
+    data.sensor_width = 36.0
+    data.lens = 18.0 / math.tan(math.radians(cam["fov_deg"]) / 2)
+    data.clip_start, data.clip_end = 0.01, 1000.0
+    obj = bpy.data.objects.new("Camera", data)
+    forward = [cam["look_at"][i] - cam["eye"][i] for i in range(3)]
+    obj.matrix_world = _look_matrix(Matrix, cam["eye"], forward, cam["up"])
+    sc.collection.objects.link(obj)
+    sc.camera = obj
+
+
 def write_blend(scene: dict, path: str) -> None:
     """Saves a contract scene as a .blend: one mesh object per mesh (n-gons kept), point and
     spot lamps, the camera (horizontal sensor fit: fov_deg is the full horizontal angle)."""
@@ -143,49 +193,9 @@ def write_blend(scene: dict, path: str) -> None:
         "background": [float(c) for c in scene["background"]],
     }
     sc["raytree_description"] = scene["description"]
-    mats = [_blend_material(bpy, e) for e in scene["materials"]]
-    for entry in scene["meshes"]:
-        data = bpy.data.meshes.new(entry["name"])
-        data.from_pydata(
-            [tuple(v) for v in entry["vertices"]], [], [tuple(f) for f in entry["faces"]]
-        )
-        per_face = entry["material"]
-        if not isinstance(per_face, list):
-            per_face = [per_face] * len(entry["faces"])
-        used = sorted(set(per_face))
-        for g in used:
-            data.materials.append(mats[g])
-        slot = {g: i for i, g in enumerate(used)}
-        data.polygons.foreach_set("material_index", [slot[g] for g in per_face])
-        data.update()
-        obj = bpy.data.objects.new(entry["name"], data)
-        sc.collection.objects.link(obj)
-    for i, lt in enumerate(scene["lights"]):
-        kind = {"point": "POINT", "spot": "SPOT"}[lt["type"]]
-        name = f"{lt['type']} {i + 1}"
-        light = bpy.data.lights.new(name, kind)
-        light.color = lt["color"]
-        light.energy = 1000.0 * lt["intensity"]  # the add-on's 1000 W = intensity 1
-        light.shadow_soft_size = 0.0  # the paper's hard shadows
-        obj = bpy.data.objects.new(name, light)
-        if kind == "SPOT":
-            light.spot_size = math.radians(lt["angle_deg"])
-            light.spot_blend = lt["blend"]
-            obj.matrix_world = _look_matrix(Matrix, lt["position"], lt["direction"], [0, 0, 1])
-        else:
-            obj.location = lt["position"]
-        sc.collection.objects.link(obj)
-    cam = scene["camera"]
-    data = bpy.data.cameras.new("Camera")
-    data.sensor_fit = "HORIZONTAL"
-    data.sensor_width = 36.0
-    data.lens = 18.0 / math.tan(math.radians(cam["fov_deg"]) / 2)
-    data.clip_start, data.clip_end = 0.01, 1000.0
-    obj = bpy.data.objects.new("Camera", data)
-    forward = [cam["look_at"][i] - cam["eye"][i] for i in range(3)]
-    obj.matrix_world = _look_matrix(Matrix, cam["eye"], forward, cam["up"])
-    sc.collection.objects.link(obj)
-    sc.camera = obj
+    _blend_meshes(bpy, sc, scene)
+    _blend_lights(bpy, Matrix, sc, scene["lights"])
+    _blend_camera(bpy, Matrix, sc, scene["camera"])
     bpy.ops.wm.save_as_mainfile(filepath=path, compress=True)
 
 

@@ -4,20 +4,13 @@ from __future__ import annotations
 
 import copy
 
+from raytree_core.analysis.scenes import camera_json, material_json, scene_json
+
 
 def material(
     name="m", color=(0.8, 0.8, 0.8), ka=0.0, kd=1.0, ks=0.0, shininess=10.0, kt=0.0, ior=1.0
 ):
-    return {
-        "name": name,
-        "color": list(color),
-        "ka": ka,
-        "kd": kd,
-        "ks": ks,
-        "shininess": shininess,
-        "kt": kt,
-        "ior": ior,
-    }
+    return material_json(name, list(color), ka, kd, ks, shininess, kt, ior)
 
 
 def quad(name, corners, mat=0):
@@ -44,24 +37,15 @@ def scene(
     depth=2,
     **extra,
 ):
-    s = {
-        "format": "raytree-scene",
-        "version": 1,
-        "camera": {
-            "eye": list(eye),
-            "look_at": list(look_at),
-            "up": list(up),
-            "fov_deg": fov,
-            "width": width,
-            "height": height,
-        },
-        "background": list(background),
-        "ambient": list(ambient),
-        "max_depth": depth,
-        "materials": copy.deepcopy(list(materials)),
-        "meshes": copy.deepcopy(list(meshes)),
-        "lights": copy.deepcopy(list(lights)),
-    }
+    s = scene_json(
+        camera_json(list(eye), list(look_at), list(up), fov, width, height),
+        copy.deepcopy(list(materials)),
+        copy.deepcopy(list(meshes)),
+        copy.deepcopy(list(lights)),
+        background=list(background),
+        ambient=list(ambient),
+        max_depth=depth,
+    )
     s.update(extra)
     return s
 

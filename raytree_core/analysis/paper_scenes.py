@@ -519,6 +519,17 @@ def build(k: int, fov: float | None = None) -> dict:
     return BUILDERS[k](fov)
 
 
+def material_slots(entry: dict) -> tuple[list[int], list[int]]:
+    """A mesh's materials as Blender's slots: the scene's material indices its faces use
+    (sorted), and each face's slot among them."""
+    per_face = entry["material"]
+    if not isinstance(per_face, list):
+        per_face = [per_face] * len(entry["faces"])
+    used = sorted(set(per_face))
+    slot = {g: i for i, g in enumerate(used)}
+    return used, [slot[g] for g in per_face]
+
+
 def polygon_count(scene: dict) -> int:
     return sum(len(m["faces"]) for m in scene["meshes"])
 

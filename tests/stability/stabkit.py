@@ -14,6 +14,7 @@ import math
 import numpy as np
 
 import raytree_core
+from raytree_core.analysis.scenes import camera_json, material_json, scene_json
 
 ALGORITHMS = ("A", "B", "B-adaptive")
 EPS = float(np.finfo(np.float64).eps)
@@ -22,16 +23,7 @@ EPS = float(np.finfo(np.float64).eps)
 def material(
     name="m", color=(0.8, 0.8, 0.8), ka=0.0, kd=0.0, ks=0.0, shininess=10.0, kt=0.0, ior=1.0
 ):
-    return {
-        "name": name,
-        "color": list(color),
-        "ka": ka,
-        "kd": kd,
-        "ks": ks,
-        "shininess": shininess,
-        "kt": kt,
-        "ior": ior,
-    }
+    return material_json(name, list(color), ka, kd, ks, shininess, kt, ior)
 
 
 def quad(center, u, v):
@@ -61,24 +53,22 @@ def scene(
     max_depth=1,
     **extra,
 ):
-    s = {
-        "format": "raytree-scene",
-        "version": 1,
-        "camera": {
-            "eye": list(map(float, eye)),
-            "look_at": list(map(float, look_at)),
-            "up": list(map(float, up)),
-            "fov_deg": float(fov),
-            "width": int(width),
-            "height": int(height),
-        },
-        "background": [0.0, 0.0, 0.0],
-        "ambient": list(map(float, ambient)),
-        "max_depth": int(max_depth),
-        "materials": list(materials),
-        "meshes": list(meshes),
-        "lights": list(lights),
-    }
+    s = scene_json(
+        camera_json(
+            list(map(float, eye)),
+            list(map(float, look_at)),
+            list(map(float, up)),
+            float(fov),
+            int(width),
+            int(height),
+        ),
+        list(materials),
+        list(meshes),
+        list(lights),
+        background=[0.0, 0.0, 0.0],
+        ambient=list(map(float, ambient)),
+        max_depth=int(max_depth),
+    )
     s.update(extra)
     return s
 
