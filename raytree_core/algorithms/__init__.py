@@ -1,3 +1,3 @@
-"""The algorithms: primary visibility, the ray tree, Algorithm A, Algorithm B, the render entry
-point, worker processes.
+"""The algorithms: primary visibility, the ray tree (the one tree loop, for any shading model),
+Algorithm A, Algorithm B, the render entry point and its context (context.py), worker processes.
 """

@@ -19,18 +19,19 @@ def roots_per_chunk(scene) -> int:
     return max(256, ROOTS_PER_CHUNK // min(growth, 1 << 7))
 
 
-def trace_pixels(scene, ids, pix, stats, monitor, search, fraction=(0.0, 1.0), pool=None):
+def trace_pixels(ctx, ids, pix, fraction=(0.0, 1.0)):
     """Colours of the pixels ``pix`` (flat indices) from their primary hits, chunk by chunk
-    (or tile by tile on the worker processes of ``pool``, parallel.py). The hit's distance
+    (or tile by tile on the worker processes of ``ctx.pool``, parallel.py). The hit's distance
     is taken here, from the ray itself (primary.plane_depth)."""
+    scene, monitor = ctx.scene, ctx.monitor
     cam = scene.camera
     W = cam.width
     flat_ids = ids.ravel()
-    if pool is not None:
+    if ctx.pool is not None:
         rows, cols = np.divmod(pix, W)
         d = cam.directions(rows, cols)
         poly = flat_ids[pix]
-        return pool.trace(cam.eye, d, poly, plane_depth(scene, d, poly), stats, monitor, fraction)
+        return ctx.pool.trace(ctx, cam.eye, d, poly, plane_depth(scene, d, poly), fraction)
     colour = np.zeros((len(pix), 3))
     signature = np.zeros(len(pix), dtype=np.uint64)
     step = roots_per_chunk(scene)
@@ -44,22 +45,27 @@ def trace_pixels(scene, ids, pix, stats, monitor, search, fraction=(0.0, 1.0), p
         poly = flat_ids[chunk]
         rays = Rays.make(cam.eye, d)
         colour[s : s + step], signature[s : s + step] = trace(
-            scene, rays, poly, plane_depth(scene, d, poly), stats, monitor, search
+            ctx, rays, poly, plane_depth(scene, d, poly)
         )
     return colour, signature
 
 
-def render_a(scene, stats, monitor, search, pool=None):
-    cam = scene.camera
+def visible_ids(ctx):
+    """The polygon seen at each pixel (primary.visible_polygons), on the worker processes'
+    bands of screen lines when there are workers."""
+    with ctx.stats.phase("shooting_rays"):
+        if ctx.pool is not None:
+            return ctx.pool.primary(ctx)
+        return visible_polygons(ctx.scene, ctx.stats, ctx.monitor)
+
+
+def render_a(ctx):
+    cam = ctx.scene.camera
     H, W = cam.height, cam.width
-    with stats.phase("shooting_rays"):
-        if pool is not None:  # the bands of screen lines shared among the workers
-            ids = pool.primary(stats, monitor)
-        else:
-            ids = visible_polygons(scene, stats, monitor)
+    ids = visible_ids(ctx)
     pix = np.flatnonzero(ids >= 0)
-    stats.rays["primary"] += len(pix)
+    ctx.stats.rays["primary"] += len(pix)
     image = np.empty((H * W, 3))
-    image[:] = scene.background
-    image[pix], _ = trace_pixels(scene, ids, pix, stats, monitor, search, (0.05, 1.0), pool=pool)
+    image[:] = ctx.scene.background
+    image[pix], _ = trace_pixels(ctx, ids, pix, (0.05, 1.0))
     return image.reshape(H, W, 3), ids

@@ -32,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.rays import Rays
-from .algorithm_a import trace_pixels
-from .primary import plane_depth, visible_polygons
+from .algorithm_a import trace_pixels, visible_ids
+from .primary import plane_depth
 from .raytree import trace
 
 DEFAULT_TOLERANCE = 0.02  # adaptive B: largest corner colour difference left to interpolation
@@ -83,11 +83,9 @@ class _Corners:
     traced in the order asked. Adaptive B (``reuse``) keeps what it traced, so that a corner
     needed again after a split is traced once."""
 
-    def __init__(self, scene, ids, stats, monitor, search, pool=None, reuse=False):
-        self.scene, self.ids, self.reuse = scene, ids.ravel(), reuse
-        self.stats, self.monitor, self.search = stats, monitor, search
-        self.pool = pool  # worker processes (parallel.py), or None: this process
-        cam = scene.camera
+    def __init__(self, ctx, ids, reuse=False):
+        self.ctx, self.ids, self.reuse = ctx, ids.ravel(), reuse
+        cam = ctx.scene.camera
         self.npix = cam.width * cam.height
         self.keys = np.zeros(0, dtype=np.int64)
         self.colour = np.zeros((0, 3))
@@ -105,7 +103,8 @@ class _Corners:
         return np.take(self.colour, at, axis=0), self.signature[at], self.valid[at]
 
     def _trace(self, keys):
-        scene, cam = self.scene, self.scene.camera
+        ctx = self.ctx
+        scene, cam = ctx.scene, ctx.scene.camera
         poly, pix = np.divmod(keys, self.npix)
         rows, cols = np.divmod(pix, cam.width)
         d = cam.directions(rows, cols)
@@ -119,20 +118,16 @@ class _Corners:
         signature = np.zeros(len(keys), dtype=np.uint64)
         idx = np.nonzero(valid)[0]
         step = 1 << 14
-        if self.pool is not None:  # tile by tile on the worker processes
-            colour[idx], signature[idx] = self.pool.trace(
-                cam.eye, d[idx], poly[idx], t[idx], self.stats, self.monitor
-            )
+        if ctx.pool is not None:  # tile by tile on the worker processes
+            colour[idx], signature[idx] = ctx.pool.trace(ctx, cam.eye, d[idx], poly[idx], t[idx])
         else:
             for s in range(0, len(idx), step):
-                self.monitor.check()
+                ctx.monitor.check()
                 sel = idx[s : s + step]
                 rays = Rays.make(cam.eye, d[sel])
-                colour[sel], signature[sel] = trace(
-                    scene, rays, poly[sel], t[sel], self.stats, self.monitor, self.search
-                )
-        self.stats.rays["primary"] += len(idx)
-        self.stats.count("corner_rays_off_polygon", int(np.count_nonzero(valid & ~seen)))
+                colour[sel], signature[sel] = trace(ctx, rays, poly[sel], t[sel])
+        ctx.stats.rays["primary"] += len(idx)
+        ctx.stats.count("corner_rays_off_polygon", int(np.count_nonzero(valid & ~seen)))
         return colour, signature, valid
 
     def _keep(self, keys, colour, signature, valid):
@@ -172,71 +167,31 @@ def _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n):
     return np.stack([cp, y0, y1, x0, x1], axis=1), number[dense], (dy, dx)
 
 
-def render_b(
-    scene,
-    stats,
-    monitor,
-    search,
-    n: int,
-    adaptive: bool = False,
-    tolerance=DEFAULT_TOLERANCE,
-    pool=None,
-):
+def render_b(ctx, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE):
+    """Algorithm B (or adaptive B) with cells of n x n pixels: (image (H, W, 3), ids)."""
+    scene, stats = ctx.scene, ctx.stats
     cam = scene.camera
     H, W = cam.height, cam.width
-    with stats.phase("shooting_rays"):
-        if pool is not None:  # the bands of screen lines shared among the workers
-            ids = pool.primary(stats, monitor)
-        else:
-            ids = visible_polygons(scene, stats, monitor)
+    ids = visible_ids(ctx)
     image = np.empty((3, H * W))  # channels first (blend_cells); the caller's copy transposes
     image[:] = np.asarray(scene.background, dtype=np.float64)[:, None]
     pix = np.flatnonzero(ids >= 0)
     if len(pix) == 0:
         return image.T.reshape(H, W, 3), ids
-    # Per-pixel integers in 32 bits where they fit: half the memory traffic of the cell
-    # bookkeeping, which runs over every visible pixel.
-    small = np.int32 if H * W < 2**31 and len(scene.polygons) < 2**31 else np.int64
-    pix = pix.astype(small)
-    p = ids.ravel()[pix].astype(small)
-    rows, cols = np.divmod(pix, small(W))
-    r0, r1, c0, c1 = (e.astype(small) for e in cam.envelopes(scene.polygons))
-    # A cell never reaches past its polygon's envelope, so a mesh larger than the image makes
-    # the same cells as one the image's size (and stays within the pixels' integer type).
-    n = min(n, max(H, W))
-    cells, pix_cell, offset = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n)
-    corners = _Corners(scene, ids, stats, monitor, search, pool, reuse=adaptive)
+    pix, rows, cols, cells, pix_cell, offset = _initial_cells(scene, ids, pix, n)
+    corners = _Corners(ctx, ids, reuse=adaptive)
     exact = np.zeros(len(pix), dtype=bool)  # pixels traced one by one
     level = 0
     while True:
-        monitor.progress(0.1 + 0.8 * (1 - 0.5**level), "tracing cell corners")
-        cp, y0, y1, x0, x1 = cells.T
-        corner_pix = np.stack([y0 * W + x0, y0 * W + x1, y1 * W + x0, y1 * W + x1])
-        need = _blended_corners(cells, pix_cell, offset)
-        m = need.ravel()
-        nc = len(cells)
-        col = np.zeros((4 * nc, 3))
-        sig = np.zeros(4 * nc, dtype=np.uint64)
-        ok = np.ones(4 * nc, dtype=bool)
-        col[m], sig[m], ok[m] = corners.lookup(np.tile(cp, 4)[m], corner_pix.ravel()[m])
-        col, sig = col.reshape(4, nc, 3), sig.reshape(4, nc)
-        ok = ok.reshape(4, nc).all(axis=0)
+        ctx.monitor.progress(0.1 + 0.8 * (1 - 0.5**level), "tracing cell corners")
+        need, col, sig, ok = _corner_colours(corners, cells, pix_cell, offset, W)
         # Cells with a corner whose plane is not in front of the eye: their pixels exactly.
         bad_cell = ~ok
         if bad_cell.any():
             exact |= bad_cell[pix_cell]
-        # A corner no pixel is blended from is not traced (its weight is 0 at every pixel, and
-        # its colour 0). For adaptive B it takes the values of a corner that is traced, so
-        # that it never makes a cell split.
         if not adaptive:
             break
-        first = need.argmax(axis=0)
-        col = np.where(need[..., None], col, col[first, np.arange(nc)][None])
-        sig = np.where(need, sig, sig[first, np.arange(nc)][None])
-        big = (y1 - y0 > 1) | (x1 - x0 > 1)
-        spread = (col.max(axis=0) - col.min(axis=0)).max(axis=1)
-        disagree = (sig != sig[0]).any(axis=0) | (spread > tolerance)
-        split = ok & big & disagree
+        col, split = _to_split(cells, need, col, sig, ok, tolerance)
         if not split.any():
             break
         cells, pix_cell = _split(cells, pix_cell, split, rows, cols, exact, H, W)
@@ -248,12 +203,66 @@ def render_b(
     image[:, pix] = blend_cells(col, cells, pix_cell, offset)
     if exact.any():
         ex = pix[exact]
-        colour, _ = trace_pixels(scene, ids, ex, stats, monitor, search, pool=pool)
+        colour, _ = trace_pixels(ctx, ids, ex)
         image[:, ex] = colour.T
         stats.rays["primary"] += len(ex)
     stats.count("pixels_traced_exactly", int(exact.sum()))
     stats.count("primary_rays_saved", len(pix) - stats.rays["primary"])
     return image.T.reshape(H, W, 3), ids
+
+
+def _initial_cells(scene, ids, pix, n):
+    """The visible pixels (``pix``, their rows and columns) and their initial cells
+    (_cells_of_pixels): (pix, rows, cols, cells, cell of each pixel, offset in its cell)."""
+    cam = scene.camera
+    H, W = cam.height, cam.width
+    # Per-pixel integers in 32 bits where they fit: half the memory traffic of the cell
+    # bookkeeping, which runs over every visible pixel.
+    small = np.int32 if H * W < 2**31 and len(scene.polygons) < 2**31 else np.int64
+    pix = pix.astype(small)
+    p = ids.ravel()[pix].astype(small)
+    rows, cols = np.divmod(pix, small(W))
+    r0, r1, c0, c1 = (e.astype(small) for e in cam.envelopes(scene.polygons))
+    # A cell never reaches past its polygon's envelope, so a mesh larger than the image makes
+    # the same cells as one the image's size (and stays within the pixels' integer type).
+    n = min(n, max(H, W))
+    cells, pix_cell, offset = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n)
+    return pix, rows, cols, cells, pix_cell, offset
+
+
+def _corner_colours(corners, cells, pix_cell, offset, W):
+    """Colours and signatures of the cells' corners C1..C4, (4, cells, 3) and (4, cells), with
+    ``need`` (4, cells), the corners some pixel is blended from (the others are not traced:
+    colour 0), and ``ok`` (cells,), the cells whose corners all have a plane in front."""
+    cp, y0, y1, x0, x1 = cells.T
+    corner_pix = np.stack([y0 * W + x0, y0 * W + x1, y1 * W + x0, y1 * W + x1])
+    need = _blended_corners(cells, pix_cell, offset)
+    m = need.ravel()
+    nc = len(cells)
+    col = np.zeros((4 * nc, 3))
+    sig = np.zeros(4 * nc, dtype=np.uint64)
+    ok = np.ones(4 * nc, dtype=bool)
+    col[m], sig[m], ok[m] = corners.lookup(np.tile(cp, 4)[m], corner_pix.ravel()[m])
+    col, sig = col.reshape(4, nc, 3), sig.reshape(4, nc)
+    return need, col, sig, ok.reshape(4, nc).all(axis=0)
+
+
+def _to_split(cells, need, col, sig, ok, tolerance):
+    """Adaptive B: the cells whose corners disagree (their signatures differ or a channel
+    spreads beyond ``tolerance``), larger than 2 x 2 and with every corner valid.
+
+    A corner no pixel is blended from (its weight is 0 at every pixel, and its colour 0) takes
+    the values of a corner that is traced, so that it never makes a cell split; the colours
+    returned are those (the blend gives such a corner no weight)."""
+    nc = len(cells)
+    _, y0, y1, x0, x1 = cells.T
+    first = need.argmax(axis=0)
+    col = np.where(need[..., None], col, col[first, np.arange(nc)][None])
+    sig = np.where(need, sig, sig[first, np.arange(nc)][None])
+    big = (y1 - y0 > 1) | (x1 - x0 > 1)
+    spread = (col.max(axis=0) - col.min(axis=0)).max(axis=1)
+    disagree = (sig != sig[0]).any(axis=0) | (spread > tolerance)
+    return col, ok & big & disagree
 
 
 def _blended_corners(cells, pix_cell, offset):

@@ -10,9 +10,10 @@ Design:
   bit for bit, and so are the ray and culling counts, which are summed over the tasks.
 * Workers are plain Python processes (the core has no bpy), started with the ``spawn``
   context: no fork of a process that may hold Blender's state or threads. Each receives the
-  scene and the search structure (the octree is built once, in the caller) when it starts, then
-  tiles one at a time; a free worker takes the next tile, so an uneven image still keeps both
-  cores busy.
+  scene and the search structure (the octree is built once, in the caller) when it starts, and
+  builds its own RenderContext from them (context.py; its shading model chosen from the scene
+  there, so nothing more crosses the pipe), then tiles one at a time; a free worker takes the
+  next tile, so an uneven image still keeps both cores busy.
 * The interpreter. ``spawn`` runs ``sys.executable``; inside Blender that is Blender itself, or
   (Debian's Blender) whatever ``python3.X`` comes first on the PATH, which may be another
   installation whose numpy does not load. The worker's interpreter is, in order: the
@@ -137,11 +138,14 @@ def _start_without_main(process) -> None:
 def _worker(conn, scene, search) -> None:
     """A worker's life: tasks until told to stop (None) or the pipe closes. A task is
     ("trace", roots) for the trees of a tile of roots, or ("primary", (k, K)) for a share of
-    the primary visibility's bands."""
+    the primary visibility's bands. The worker's own RenderContext holds the scene and search
+    it received; the shading model is chosen from the scene once, here."""
+    from .context import RenderContext
     from .primary import visible_polygons
     from .raytree import trace
     from .stats import RenderStats
 
+    model = None
     while True:
         try:
             task = conn.recv()
@@ -150,12 +154,13 @@ def _worker(conn, scene, search) -> None:
         if task is None:
             return
         task_id, kind, args = task
-        stats = RenderStats(scene, "worker")
+        ctx = RenderContext(scene, search, RenderStats(scene, "worker"), model=model)
+        model = ctx.model
+        stats = ctx.stats
         try:
             if kind == "trace":
                 origin, direction, poly, t = args
-                rays = Rays.make(origin, direction)
-                result = trace(scene, rays, poly, t, stats, None, search)
+                result = trace(ctx, Rays.make(origin, direction), poly, t)
             else:  # timed by the caller, whose phase "shooting_rays" waits for it
                 result = visible_polygons(scene, stats, None, band_share=args)
         except Exception as exc:  # sent back so the caller can name the failure
@@ -236,9 +241,9 @@ class WorkerPool:
         per_tile = -(-n // (TILES_PER_WORKER * self.workers))
         return max(MIN_TILE, min(roots_per_chunk(self.scene), per_tile))
 
-    def trace(self, origin, direction, poly, t, stats, monitor, fraction=(0.0, 1.0)):
+    def trace(self, ctx, origin, direction, poly, t, fraction=(0.0, 1.0)):
         """Colours and signatures of roots (as raytree.trace), grown by the workers tile by
-        tile; the workers' counts are added to ``stats``."""
+        tile; the workers' counts are added to ``ctx.stats``."""
         n = len(poly)
         colour = np.zeros((n, 3))
         signature = np.zeros(n, dtype=np.uint64)
@@ -253,10 +258,10 @@ class WorkerPool:
             s, e = tiles[k]
             colour[s:e], signature[s:e] = result
 
-        self._run(tasks, store, stats, monitor, fraction, "ray trees")
+        self._run(tasks, store, ctx, fraction, "ray trees")
         return colour, signature
 
-    def primary(self, stats, monitor):
+    def primary(self, ctx):
         """primary.visible_polygons, its bands shared among the workers (k, k + K, ...)."""
         cam = self.scene.camera
         ids = np.full((cam.height, cam.width), -1, dtype=np.int64)
@@ -267,12 +272,14 @@ class WorkerPool:
             mine = result >= 0  # a pixel is in one band, so in one share
             ids[mine] = result[mine]
 
-        self._run(tasks, store, stats, monitor, (0.0, 0.05), "primary rays")
+        self._run(tasks, store, ctx, (0.0, 0.05), "primary rays")
         return ids
 
-    def _run(self, tasks, store, stats, monitor, fraction, phase):
+    def _run(self, tasks, store, ctx, fraction, phase):
         """Hands the tasks to free workers until all are done; ``store(k, result)`` takes the
-        result of task k. Polls ``cancel`` and watches for dead workers all the while."""
+        result of task k, the workers' counts go to ``ctx.stats``. Polls ``cancel`` (through
+        ``ctx.monitor``) and watches for dead workers all the while."""
+        stats, monitor = ctx.stats, ctx.monitor
         pending = list(range(len(tasks)))[::-1]
         busy = {}  # worker index -> task
         done = 0
@@ -287,8 +294,7 @@ class WorkerPool:
                         except OSError:  # the worker is gone (it may have died starting)
                             raise self._died(w) from None
                         busy[w] = k
-                if monitor is not None:
-                    monitor.check()
+                monitor.check()
                 ready = wait(
                     [self.conns[w] for w in busy] + [self.procs[w].sentinel for w in busy],
                     timeout=POLL_SECONDS,
@@ -306,8 +312,7 @@ class WorkerPool:
                         _merge(stats, payload[1])
                         del busy[w]
                         done += 1
-                        if monitor is not None:
-                            monitor.progress(f0 + (f1 - f0) * done / len(tasks), phase)
+                        monitor.progress(f0 + (f1 - f0) * done / len(tasks), phase)
                     elif proc.sentinel in ready:
                         raise self._died(w)
         except (RenderCancelled, WorkerError, KeyboardInterrupt, OSError):

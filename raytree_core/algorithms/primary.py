@@ -85,7 +85,7 @@ def visible_polygons(scene, stats=None, monitor=None, band_share=None):
     np.add.at(per_row, r0[has], cols[has])
     np.add.at(per_row, r1[has] + 1, -cols[has])
     per_row = np.cumsum(per_row[:H])
-    bands = _bands(per_row, PAIR_BUDGET)
+    bands = _runs(per_row, PAIR_BUDGET)
     if band_share is not None:
         bands = bands[band_share[0] :: band_share[1]]
     front, screen = cam.screen_vertices(polys)
@@ -102,7 +102,7 @@ def visible_polygons(scene, stats=None, monitor=None, band_share=None):
         n_rows = br1 - br0 + 1
         counts = n_rows * cols[in_band]
         tested += int(counts.sum())
-        for g0, g1 in _groups(counts, PAIR_BUDGET):
+        for g0, g1 in _runs(counts, PAIR_BUDGET):
             group = in_band[g0:g1]
             spans, pairs = _inside_pairs(
                 scene, screen, front, group, br0[g0:g1], n_rows[g0:g1], c0, cols
@@ -291,25 +291,14 @@ def _merge(ids, spans, pairs, depth, rank, band):
     must be beaten, the candidates are made pixel by pixel and their distances compared."""
     W = len(depth.x)
     lo, hi = band  # the band's pixels
-    n = hi - lo
     sp, sr, sc, sl = spans
     pp, pr, pc = pairs
     if len(sp) == 0 and len(pp) == 0:
         return
     start = sr * W + sc - lo
     end = start + sl
-    # Per pixel of the band: how many spans and pairs hold it, and the sum of their polygons
-    # (the one polygon where only one holds it). Integers all the way, so the sums are exact.
-    held = np.cumsum(np.bincount(start, minlength=n + 1) - np.bincount(end, minlength=n + 1))
-    owner = np.zeros(n + 1, dtype=np.int64)
-    np.add.at(owner, start, sp)
-    np.add.at(owner, end, -sp)
-    owner = np.cumsum(owner)[:n]
-    held = held[:n]
     local = pr * W + pc - lo
-    if len(pp):
-        held = held + np.bincount(local, minlength=n)
-        np.add.at(owner, local, pp)
+    held, owner = _holders(start, end, sp, local, pp, hi - lo)
     band_ids = ids[lo:hi]  # a view
     one = held == 1
     alone = one & (band_ids < 0)
@@ -327,6 +316,30 @@ def _merge(ids, spans, pairs, depth, rank, band):
     pix = np.concatenate([local[keep], at[k]])
     poly = np.concatenate([pp[keep], sp[span_of]])
     row = np.concatenate([pr[keep], sr[span_of]])
+    _nearest(band_ids, lo, pix, poly, row, depth, rank)
+
+
+def _holders(start, end, sp, local, pp, n):
+    """Per pixel of a band of ``n`` pixels: how many spans (``start`` .. ``end``, polygons
+    ``sp``) and pairs (pixel ``local``, polygon ``pp``) hold it, and the sum of their polygons
+    (the one polygon where only one holds it). Integers all the way, so the sums are exact."""
+    held = np.cumsum(np.bincount(start, minlength=n + 1) - np.bincount(end, minlength=n + 1))
+    owner = np.zeros(n + 1, dtype=np.int64)
+    np.add.at(owner, start, sp)
+    np.add.at(owner, end, -sp)
+    owner = np.cumsum(owner)[:n]
+    held = held[:n]
+    if len(pp):
+        held = held + np.bincount(local, minlength=n)
+        np.add.at(owner, local, pp)
+    return held, owner
+
+
+def _nearest(band_ids, lo, pix, poly, row, depth, rank):
+    """The nearest candidate (polygon ``poly`` at the band's pixel ``pix`` on screen line
+    ``row``) ahead of the eye at each pixel, into ``band_ids`` (the band's part of the ids)."""
+    W = len(depth.x)
+    n = len(band_ids)
     col = pix + (lo - row * W)
     t, terr, ahead = depth(poly, row, col)
     pix, poly, t, terr = pix[ahead], poly[ahead], t[ahead], terr[ahead]
@@ -348,29 +361,17 @@ def _merge(ids, spans, pairs, depth, rank, band):
     band_ids[involved] = bp[involved]
 
 
-def _bands(per_row: np.ndarray, budget: int):
-    """Consecutive screen lines grouped so that each band holds about ``budget`` pairs."""
-    bands = []
-    H = len(per_row)
-    y = 0
-    csum = np.concatenate([[0], np.cumsum(per_row)])
-    while y < H:
-        # the last line y1 such that the band [y, y1) stays within budget (at least one line)
-        y1 = int(np.searchsorted(csum, csum[y] + budget, side="right")) - 1
-        y1 = min(H, max(y + 1, y1))
-        bands.append((y, y1))
-        y = y1
-    return bands
-
-
-def _groups(counts: np.ndarray, budget: int):
-    """Consecutive polygons of a band grouped so that each group holds about ``budget`` pairs."""
-    groups = []
-    csum = np.concatenate([[0], np.cumsum(counts)])
-    i, n = 0, len(counts)
+def _runs(cost: np.ndarray, budget: int):
+    """Consecutive items (screen lines for the bands, polygons of a band for the groups) in
+    runs [i, j) that hold about ``budget`` pairs each, by the items' ``cost`` in pairs; a run
+    holds at least one item."""
+    runs = []
+    csum = np.concatenate([[0], np.cumsum(cost)])
+    i, n = 0, len(cost)
     while i < n:
+        # the last item j such that the run [i, j) stays within budget (at least one item)
         j = int(np.searchsorted(csum, csum[i] + budget, side="right")) - 1
         j = min(n, max(i + 1, j))
-        groups.append((i, j))
+        runs.append((i, j))
         i = j
-    return groups
+    return runs

@@ -10,6 +10,7 @@ from ..accel.brute_force import BruteForce
 from ..accel.octree import MIN_POLYGONS, make_search
 from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
+from .context import RenderContext
 from .stats import Monitor, RenderStats
 from .table import NAMES
 from .table import algorithm as algorithm_row
@@ -53,21 +54,20 @@ def render(
         raise ValueError(f"mesh size must be a whole number >= 1, got {mesh!r}")
     monitor = Monitor(progress, cancel)
     stats = RenderStats(scene, algorithm)
-    if spec.search == "octree":
-        search = make_search(scene.polygons, octree_min_polygons)
-    else:
-        search = BruteForce(scene.polygons)
+    search = SEARCHES[spec.search](scene.polygons, octree_min_polygons)
     stats.extra["search"] = search.name
     if hasattr(search, "info"):
         stats.extra["octree"] = search.info()
     stats.extra["workers"] = int(workers)
+    ctx = RenderContext(scene, search, stats, monitor)
     if workers > 1:
         from .parallel import WorkerPool
 
         with WorkerPool(scene, search, int(workers)) as pool:
-            image, ids = _run(scene, spec, mesh, stats, monitor, search, pool, options)
+            ctx.pool = pool
+            image, ids = BASES[spec.base](ctx, spec, mesh, options)
     else:
-        image, ids = _run(scene, spec, mesh, stats, monitor, search, None, options)
+        image, ids = BASES[spec.base](ctx, spec, mesh, options)
     monitor.progress(1.0, "done")
     result_stats = stats.finish()
     if scene.warnings:
@@ -84,22 +84,20 @@ def render(
     return RenderResult(image32, result_stats, face_of[ids])
 
 
-def _run(scene, spec, mesh, stats, monitor, search, pool, options):
-    """The image and polygon ids of the algorithm's base (A or B) with the given search."""
-    if spec.base == "A":
-        image, ids = render_a(scene, stats, monitor, search, pool=pool)
-    else:
-        from .algorithm_b import render_b
+def _render_a(ctx, spec, mesh, options):
+    return render_a(ctx)
 
-        stats.extra["mesh"] = int(mesh)
-        image, ids = render_b(
-            scene,
-            stats,
-            monitor,
-            search,
-            int(mesh),
-            adaptive=spec.adaptive,
-            pool=pool,
-            **options,
-        )
-    return image, ids
+
+def _render_b(ctx, spec, mesh, options):
+    from .algorithm_b import render_b
+
+    ctx.stats.extra["mesh"] = int(mesh)
+    return render_b(ctx, int(mesh), adaptive=spec.adaptive, **options)
+
+
+# The table's ``base`` and ``search`` columns (table.py) -> what runs them.
+BASES = {"A": _render_a, "B": _render_b}
+SEARCHES = {
+    "brute force": lambda polygons, min_polygons: BruteForce(polygons),
+    "octree": make_search,
+}

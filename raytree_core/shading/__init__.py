@@ -1,3 +1,4 @@
-"""Colour at a hit: lights and their beams, the paper's Phong model, the calibrated (Cycles-unit)
-model.
+"""Colour at a hit: lights and their beams, and the shading models the ray tree asks (model.py,
+the interface; table.py, the models by name): the paper's Phong model (paper.py) and the
+calibrated, Cycles-unit one (calibrated.py).
 """

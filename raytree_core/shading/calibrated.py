@@ -1,6 +1,6 @@
 """The calibrated shading (``"shading": "calibrated"``): the paper's ray tree with Cycles' units.
 
-The paper's model (shading.py, raytree.py) is kept for what it is; this one exists so that a
+The paper's model (paper.py) is kept for what it is; this one exists so that a
 comparison with Cycles measures the algorithm and not the unit conventions. Each formula below
 names the Cycles source (blender/blender, intern/cycles/...) it follows; docs/cycles.md has them
 all together.
@@ -40,17 +40,16 @@ Surfaces (two-sided: N faces the incoming ray, as Cycles flips its shading norma
   with zero diffuse bounces would be occluded; the reference scenes use a black world). A
   child ray that hits nothing sees ``background``.
 
-The ray tree is combined as C_A = C_A + w_B * C_B + w_C * C_C, the children's weights above:
-no 1/D (radiance does not fall off along a ray).
+The ray tree (algorithms/raytree.py, the same as the paper's) is combined as
+C_A = C_A + w_B * C_B + w_C * C_C, the children's weights above (``CalibratedModel``): no 1/D
+(radiance does not fall off along a ray).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..accel.brute_force import BruteForce
-from ..algorithms.raytree import REFLECTED, ROOT, TRANSMITTED, Level, _mix, hit_points
-from ..geometry.rays import Rays, reflect, refract
+from .model import Branches
 from .paper import light_through
 
 FOUR_PI = 4.0 * np.pi
@@ -127,105 +126,53 @@ def local_radiance(scene, hits, stats, search):
     return C, lit_bits
 
 
-def trace_calibrated(scene, rays, poly, t, stats, monitor=None, search=None):
-    """raytree.trace for the calibrated model: same levels, weights instead of ks/D and kt/D."""
-    search = search or BruteForce(scene.polygons)
-    levels, weights = [], []
-    level = Level(
-        root=np.arange(len(poly)),
-        parent=np.full(len(poly), -1),
-        kind=np.full(len(poly), ROOT, dtype=np.int64),
-        rays=rays,
-        poly=np.asarray(poly),
-        t=np.asarray(t, dtype=np.float64),
-    )
-    m = scene.materials
-    used = scene.polygons.material
-    branches = bool(
-        np.any(m.mirror[used] > 0) or np.any(m.glass[used] > 0) or np.any(m.transparent[used] > 0)
-    )
-    for depth in range(1, scene.max_depth + 1):
-        with stats.phase("intersections_colour_shadows"):
-            hits = hit_points(scene, level)
-            level.colour, lit = local_radiance(scene, hits, stats, search)
-            level.signature = _mix(_mix(level.poly, lit), level.kind)
-        levels.append(level)
-        if depth == scene.max_depth or not branches:
-            break
-        if monitor is not None:
-            monitor.check()
-        with stats.phase("shooting_rays"):
-            spawned = _spawn(scene, level, hits, stats, search)
-        if spawned is None:
-            break
-        level, weight = spawned
-        weights.append(weight)
-    with stats.phase("reflected_transmitted_contribution"):
-        for k in range(len(levels) - 1, 0, -1):  # post-order: children before parents
-            child, parent = levels[k], levels[k - 1]
-            np.add.at(parent.colour, child.parent, weights[k - 1] * child.colour)
-            sig = np.zeros(len(parent.poly), dtype=np.uint64)
-            np.add.at(sig, child.parent, _mix(child.signature, child.kind))
-            parent.signature = _mix(parent.signature, sig)
-    return levels[0].colour, levels[0].signature
+class CalibratedModel:
+    """The calibrated model for the ray tree (shading/model.py): Cycles' units locally, the
+    BSDF weights of the module's docstring for the children, no 1/D."""
 
+    def __init__(self, scene):
+        self.scene = scene
+        m = scene.materials
+        used = scene.polygons.material
+        self.branches = bool(
+            np.any(m.mirror[used] > 0)
+            or np.any(m.glass[used] > 0)
+            or np.any(m.transparent[used] > 0)
+        )
+        # A child ray that hits nothing sees the background: its weight times it, added to the
+        # parent at once (the child leaves the batch).
+        self.sees_background = bool(np.any(scene.background > 0))
 
-def _spawn(scene, level, hits, stats, search):
-    """Reflected and transmitted children with their RGB weights; a miss adds its weight times
-    the background to the parent at once and leaves the batch."""
-    m = scene.materials
-    mat = hits.material
-    mirror, glass, transparent = m.mirror[mat], m.glass[mat], m.transparent[mat]
-    d = level.rays.direction
-    has_glass = np.any(glass > 0, axis=1)
-    # Fresnel at every glass hit: eta_ratio = n_t / n_i (ior entering, 1 / ior leaving).
-    entering = np.einsum("ij,ij->i", d, hits.geometric) < 0
-    ior = m.ior[mat]
-    eta_ratio = np.where(entering, ior, 1.0 / ior)
-    cos_i = -np.einsum("ij,ij->i", d, hits.normal)
-    F = np.where(has_glass, fresnel_dielectric(cos_i, eta_ratio), 0.0)
-    w_reflect = mirror + F[:, None] * glass
-    w_transmit = (1.0 - F)[:, None] * glass + transparent[:, None]
-    parts = []
-    r_idx = np.nonzero(np.any(w_reflect > 0, axis=1))[0]
-    if len(r_idx):
-        parts.append((r_idx, reflect(d[r_idx], hits.normal[r_idx]), REFLECTED, w_reflect[r_idx]))
-        stats.rays["reflected"] += len(r_idx)
-    t_idx = np.nonzero(np.any(w_transmit > 0, axis=1))[0]
-    if len(t_idx):
+    def local(self, hits, stats, search):
+        return local_radiance(self.scene, hits, stats, search)
+
+    def children(self, hits, direction) -> Branches:
+        """Reflected and transmitted children with their RGB weights: the mirror, and the glass
+        split by Fresnel (F reflected, 1 - F transmitted); the Transparent BSDF goes straight
+        on. Under total internal reflection (the tree drops that transmitted child) F = 1
+        already: all the glass weight went to the reflection."""
+        m = self.scene.materials
+        mat = hits.material
+        mirror, glass, transparent = m.mirror[mat], m.glass[mat], m.transparent[mat]
+        d = direction
+        has_glass = np.any(glass > 0, axis=1)
+        # Fresnel at every glass hit: eta_ratio = n_t / n_i (ior entering, 1 / ior leaving).
+        entering = np.einsum("ij,ij->i", d, hits.geometric) < 0
+        ior = m.ior[mat]
+        eta_ratio = np.where(entering, ior, 1.0 / ior)
+        cos_i = -np.einsum("ij,ij->i", d, hits.normal)
+        F = np.where(has_glass, fresnel_dielectric(cos_i, eta_ratio), 0.0)
+        w_reflect = mirror + F[:, None] * glass
+        w_transmit = (1.0 - F)[:, None] * glass + transparent[:, None]
+        r_idx = np.nonzero(np.any(w_reflect > 0, axis=1))[0]
+        t_idx = np.nonzero(np.any(w_transmit > 0, axis=1))[0]
         # Glass bends the ray (Snell, eta = n_i / n_t); a Transparent BSDF lets it go straight.
         eta = np.where(has_glass[t_idx], 1.0 / eta_ratio[t_idx], 1.0)
-        tdir, tir = refract(d[t_idx], hits.normal[t_idx], eta)
-        if tir.any():  # F = 1 there already: all the glass weight went to the reflection
-            stats.count("total_internal_reflections", int(tir.sum()))
-        keep = ~tir
-        parts.append((t_idx[keep], tdir[keep], TRANSMITTED, w_transmit[t_idx[keep]]))
-        stats.rays["transmitted"] += int(keep.sum())
-    if not parts:
-        return None
-    parent = np.concatenate([p[0] for p in parts])
-    direction = np.concatenate([p[1] for p in parts])
-    kind = np.concatenate([np.full(len(p[0]), p[2]) for p in parts])
-    weight = np.concatenate([p[3] for p in parts])
-    rays = Rays.make(
-        hits.point[parent],
-        direction,
-        origin_error=hits.point_error[parent],
-        skip=hits.poly[parent],
-    )
-    hp, ht = search.intersect(rays, stats.culling)
-    miss = hp < 0
-    if miss.any() and np.any(scene.background > 0):
-        np.add.at(level.colour, parent[miss], weight[miss] * scene.background)
-    hit = np.nonzero(~miss)[0]
-    if len(hit) == 0:
-        return None
-    child = Level(
-        root=level.root[parent[hit]],
-        parent=parent[hit],
-        kind=kind[hit],
-        rays=rays.take(hit),
-        poly=hp[hit],
-        t=ht[hit],
-    )
-    return child, weight[hit]
+        return Branches(r_idx, w_reflect[r_idx], t_idx, eta, w_transmit[t_idx])
+
+    def contribution(self, weight, distance, colour):
+        """w * C: radiance does not fall off along a ray (``distance`` is not used)."""
+        return weight * colour
+
+    def background(self, weight):
+        return weight * self.scene.background

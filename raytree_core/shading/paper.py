@@ -8,7 +8,27 @@ with N the normal facing the incoming ray, L the unit vector to the light, R the
 about N, V the unit vector back along the incoming ray, I_l the light's colour in its beam (no
 fall-off with distance), and S_l the product of the kt of every polygon the segment to the light
 crosses. A light behind the surface (N.L <= 0) adds nothing, its highlight included: it cannot
-reach the side being seen. The ks*S and kt*T terms are added by the ray tree (raytree.py).
+reach the side being seen.
+
+The ks*S and kt*T terms come from the ray tree (algorithms/raytree.py), which this model tells
+how to weigh them (``PaperModel``): every hit spawns a reflected ray (left child) where its
+material has ks > 0 and a transmitted ray (right child) where it has kt > 0; a child ray that
+hits nothing adds nothing. Then, children before parents,
+
+    C_A = C_A + ks_A * C_B / D_AB + kt_A * C_C / D_AC
+
+where D is the distance between the two hit points. As D goes to 0 (touching polygons, a
+concave corner) 1/D blows up, so the distance used is ``max(D, min_distance)`` with the scene's
+``min_distance``, by default 1 scene unit: the division then attenuates and never amplifies
+(for D < 1 the paper's formula would make a polygon touching a mirror glow brighter than the
+light it receives; the paper's scenes, in screen-sized units, had D >> 1). Every ratio stays
+below ks / min_distance, so the output is bounded; for D >= min_distance the paper's formula
+holds exactly.
+
+Transmission (Snell's law): a ray that meets the side of a polygon its normal points to (the
+right-handed vertex order) enters the material, eta = 1 / ior; from the other side it leaves,
+eta = ior. Under total internal reflection there is no transmitted child (nothing bends out;
+the reflected child, if ks > 0, is there as always) and ``total_internal_reflections`` counts it.
 """
 
 from __future__ import annotations
@@ -16,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.rays import Rays
+from .model import Branches
 
 
 def phong(color, kd, ks, shininess, n_dot_l, r_dot_v, light):
@@ -79,3 +100,36 @@ def local_colour(scene, hits, stats, search):
         light_in = (S * beam)[:, None] * light.radiance
         C[idx] += phong(color[idx], kd[idx], ks[idx], shin[idx], nl, rv, light_in)
     return C, lit_bits
+
+
+class PaperModel:
+    """The paper's model for the ray tree (shading/model.py): Phong locally, ks / D and kt / D
+    for the children (the module's docstring)."""
+
+    sees_background = False  # a child ray that hits nothing adds nothing
+
+    def __init__(self, scene):
+        self.scene = scene
+        self.branches = scene.uses_reflection or scene.uses_transmission
+
+    def local(self, hits, stats, search):
+        return local_colour(self.scene, hits, stats, search)
+
+    def children(self, hits, direction) -> Branches:
+        """Reflected where ks > 0, weight ks; transmitted where kt > 0, weight kt, with eta
+        1 / ior entering (the side the normal points to) and ior leaving."""
+        m = self.scene.materials
+        ks, kt, ior = m.ks[hits.material], m.kt[hits.material], m.ior[hits.material]
+        r_idx = np.nonzero(ks > 0)[0]
+        t_idx = np.nonzero(kt > 0)[0]
+        entering = np.einsum("ij,ij->i", direction[t_idx], hits.geometric[t_idx]) < 0
+        eta = np.where(entering, 1.0 / ior[t_idx], ior[t_idx])
+        return Branches(r_idx, ks[r_idx], t_idx, eta, kt[t_idx])
+
+    def contribution(self, weight, distance, colour):
+        """ks * C / D or kt * C / D, with D = max(D, min_distance)."""
+        D = np.maximum(distance, self.scene.min_distance)
+        return (weight / D)[:, None] * colour
+
+    def background(self, weight):
+        return np.zeros((len(weight), 3))  # (never asked: sees_background is False)

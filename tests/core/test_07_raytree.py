@@ -115,3 +115,60 @@ def test_04_total_internal_reflection_drops_the_transmitted_child():
     assert res.stats["total_internal_reflections"] == res.stats["rays"]["primary"] > 0
     assert res.stats["rays"]["transmitted"] == 0
     assert np.isfinite(res.image).all()
+
+
+class Flat:
+    """A third shading model, added by one row in the shading table: every hit's local colour
+    is its polygon's number + 1 in each channel, and every hit has a reflected child of weight
+    0.5 that adds 0.5 times its colour (no 1/D)."""
+
+    branches = True
+    sees_background = False
+
+    def __init__(self, scene):
+        self.scene = scene
+
+    def local(self, hits, stats, search):
+        colour = np.repeat((hits.poly + 1.0)[:, None], 3, axis=1)
+        return colour, np.zeros(len(hits.poly), dtype=np.int64)
+
+    def children(self, hits, direction):
+        from raytree_core.shading.model import Branches
+
+        every = np.arange(len(hits.poly))
+        none = np.zeros(0, dtype=np.int64)
+        return Branches(every, np.full(len(every), 0.5), none, np.ones(0), np.ones(0))
+
+    def contribution(self, weight, distance, colour):
+        return weight[:, None] * colour
+
+
+def test_05_a_model_in_the_shading_table_is_the_one_the_tree_asks(monkeypatch):
+    from raytree_core.shading import table
+
+    monkeypatch.setitem(table.MODELS, "flat", Flat)
+    # floor (polygon 0, colour 1) and ceiling (polygon 1, colour 2), the eye between them
+    # looking down: a floor pixel's reflected ray meets the ceiling, whose own meets the floor
+    floor = quad("floor", [(-99, -99, 0), (99, -99, 0), (99, 99, 0), (-99, 99, 0)])
+    ceiling = quad("ceiling", [(-99, -99, 4), (-99, 99, 4), (99, 99, 4), (99, -99, 4)])
+    spec = scene([floor, ceiling], [material()], eye=(0, -1, 2), look_at=(0, 1, 0), depth=3)
+    s = load_scene(spec)
+    s.shading = "flat"
+    res = render(s)
+    pixels = res.image.shape[0] * res.image.shape[1]
+    assert (res.polygon_ids == 0).all()
+    np.testing.assert_allclose(res.image, 1 + 0.5 * (2 + 0.5 * 1))
+    assert res.stats["rays"]["reflected"] == 2 * pixels
+
+
+def test_06_the_shading_models_never_import_the_algorithms():
+    # The ray tree asks the models; they do not know it (no import cycle).
+    import ast
+    import pathlib
+
+    import raytree_core.shading as shading
+
+    for path in pathlib.Path(shading.__file__).parent.glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                assert "algorithms" not in (node.module or ""), path.name

@@ -14,6 +14,7 @@ from scenekit import material, point_light, quad, scene
 
 from raytree_core import RenderCancelled, load_scene, render
 from raytree_core.accel.brute_force import BruteForce
+from raytree_core.algorithms.context import RenderContext
 from raytree_core.algorithms.parallel import WorkerError, WorkerPool, python_executable
 from raytree_core.algorithms.primary import PAIR_BUDGET
 from raytree_core.algorithms.stats import RenderStats
@@ -94,11 +95,12 @@ def _roots(scene):
 
 def test_03_a_worker_that_dies_gives_a_clear_error_and_no_stray_process():
     scene = load_scene(sample("room_mirror.json"))
-    pool = WorkerPool(scene, DiesInWorker(scene.polygons), 2)
+    pool_search = DiesInWorker(scene.polygons)
+    pool = WorkerPool(scene, pool_search, 2)
     procs = list(pool.procs)
     eye, d, poly, t = _roots(scene)
     with pytest.raises(WorkerError, match=r"worker process \d \(pid \d+\) died .*exit code 3"):
-        pool.trace(eye, d, poly, t, RenderStats(scene, "A"), None)
+        pool.trace(RenderContext(scene, pool_search, RenderStats(scene, "A")), eye, d, poly, t)
     assert not any(p.is_alive() for p in procs)
     pool.close()  # closing twice is harmless
     assert mp.active_children() == []

@@ -1,0 +1,30 @@
+"""What every step of a render works with, in one object: ``RenderContext``."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from ..shading.model import ShadingModel
+from ..shading.table import shading_model
+from .stats import Monitor, RenderStats
+
+
+@dataclass
+class RenderContext:
+    """The scene, its search structure (accel: ``intersect(rays, counters)`` and
+    ``transmittance(rays, kt_of_polygon, counters)``), the render's statistics, its monitor
+    (progress and cancel), the worker processes (parallel.WorkerPool, or None: this process)
+    and the shading model, chosen once from ``scene.shading`` unless given.
+
+    A worker process builds its own from the scene and search it received (parallel.py)."""
+
+    scene: object
+    search: object
+    stats: RenderStats
+    monitor: Monitor = field(default_factory=Monitor)
+    pool: object = None
+    model: ShadingModel | None = None
+
+    def __post_init__(self):
+        if self.model is None:
+            self.model = shading_model(self.scene)
