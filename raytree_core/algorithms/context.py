@@ -3,10 +3,15 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from ..shading.model import ShadingModel
 from ..shading.table import shading_model
 from .stats import Monitor, RenderStats
+
+if TYPE_CHECKING:
+    from ..geometry.scene import Scene
+    from .parallel import WorkerPool
 
 
 @dataclass
@@ -18,11 +23,11 @@ class RenderContext:
 
     A worker process builds its own from the scene and search it received (parallel.py)."""
 
-    scene: object
-    search: object
+    scene: Scene
+    search: object  # accel.brute_force.BruteForce or accel.octree's search
     stats: RenderStats
     monitor: Monitor = field(default_factory=Monitor)
-    pool: object = None
+    pool: WorkerPool | None = None
     model: ShadingModel | None = None
 
     def __post_init__(self):
