@@ -10,12 +10,13 @@ from __future__ import annotations
 import json
 import math
 import os
+import stat
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from ..errors import SceneError
+from ..errors import SceneError, shown
 from ..shading.lights import Light
 from .camera import Camera
 from .polygons import Polygons
@@ -29,6 +30,37 @@ MAX_TREE_DEPTH = 64  # a deeper tree is certainly a typo, and its cost is expone
 # Positions are kept within +-1e150 and the camera's look-at at least 1e-150 from its eye: the
 # core squares distances, which beyond those overflow or underflow float64 (docs/stability.md).
 COORD_LIMIT = 1e150
+# The ranges below are where the renderer's float64 arithmetic stays finite and meaningful; the
+# reasons and the measurements behind them are in docs/scene-format.md ("Ranges").
+# fov: neighbouring pixels' rays differ by 2 tan(fov/2) / width, which must stay far above
+# float64's resolution of a unit direction (2.2e-16) even at the widest image; at 1e-6 degree
+# and 65536 pixels it is 2.7e-13, 1200 times that. Below 1e-292 degree, 1 / tan(fov/2)
+# overflows in the screen projection (measured: fov 1e-300 warns in culling.cross_sign).
+FOV_MIN_DEG = 1e-6
+# Blender's own largest resolution (render.resolution_x and _y); larger images would not fit
+# in memory anyway (a 65536 x 65536 image is 100 GB of float64 colour).
+IMAGE_SIDE_MAX = 65536
+# shift moves the view by 2 shift tan(fov/2): the pixel step 2 tan(fov/2) / width must stay far
+# above the rounding of that sum (|shift| * 2.2e-16), and Blender's own range is +-10 (the add-on
+# rescales it by the aspect ratio). Measured: 1e308 overflows in camera.pixel_coords.
+SHIFT_LIMIT = 1e6
+# Colours and coefficients (the paper's reaction to light, Blender's BSDF weights): physically
+# at most 1; gains up to 1e3 are allowed. The ray tree multiplies a child's colour by ks (or a
+# BSDF weight) at every level, and 1e3 ** 64 levels = 1e192 stays finite in float64 times any
+# radiance below RADIANCE_LIMIT. Measured: ks 1e200 overflows in raytree's combination.
+GAIN_LIMIT = 1e3
+# Light intensities and powers, ambient and background: far beyond any scene (float32 images
+# end at 3.4e38; brighter pixels are counted as non-finite), and 1e50 * 1e3 * 1e3 * 1e192 is
+# still finite in float64. Measured: kd 1e308 with a 1000 W lamp overflows in calibrated.py.
+RADIANCE_LIMIT = 1e50
+# ior: real media lie between about 0.05 (silver's real index) and 4 (germanium); eta squared
+# appears in Snell's law and Fresnel's equations (rays.refract, calibrated.fresnel_dielectric),
+# and numpy overflows or loses the refracted direction from ior 1e100 or 1e-154 on (measured).
+IOR_RANGE = (1e-3, 1e3)
+# A scene file larger than this is refused before it is read (json would need ten times its
+# size in memory); RAYTREE_MAX_SCENE_BYTES overrides it.
+MAX_SCENE_BYTES = 1 << 30
+MAX_SCENE_BYTES_VARIABLE = "RAYTREE_MAX_SCENE_BYTES"
 
 
 @dataclass
@@ -93,10 +125,13 @@ def _need(obj: dict, key: str, where: str) -> Any:
 
 def _number(value: Any, where: str, lo=None, hi=None, lo_open=False, hi_open=False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise SceneError(where, f"expected a number, got {json.dumps(value)[:40]}")
-    x = float(value)
+        raise SceneError(where, f"expected a number, got {shown(value)}")
+    try:
+        x = float(value)
+    except OverflowError:  # an integer literal beyond float64, e.g. 10**400
+        raise SceneError(where, f"{shown(value)} is beyond float64's range (1.8e308)") from None
     if not math.isfinite(x):
-        raise SceneError(where, f"expected a finite number, got {value}")
+        raise SceneError(where, f"expected a finite number, got {shown(value)}")
     if lo is not None and (x < lo or (lo_open and x == lo)):
         raise SceneError(
             where, f"{x:g} is out of range (must be {'>' if lo_open else '>='} {lo:g})"
@@ -108,25 +143,38 @@ def _number(value: Any, where: str, lo=None, hi=None, lo_open=False, hi_open=Fal
     return x
 
 
-def _integer(value: Any, where: str, lo=None) -> int:
+def _integer(value: Any, where: str, lo=None, hi=None) -> int:
+    given = value
     if isinstance(value, bool) or not isinstance(value, int):
         if isinstance(value, float) and value.is_integer():
             value = int(value)
         else:
-            raise SceneError(where, f"expected an integer, got {json.dumps(value)[:40]}")
+            raise SceneError(where, f"expected an integer, got {shown(value)}")
     if lo is not None and value < lo:
-        raise SceneError(where, f"{value} is out of range (must be >= {lo})")
+        raise SceneError(where, f"{shown(given)} is out of range (must be >= {lo})")
+    if hi is not None and value > hi:
+        raise SceneError(where, f"{shown(given)} is out of range (must be <= {hi})")
     return value
 
 
-def _vector(value: Any, where: str, n: int = 3, lo=None) -> np.ndarray:
+def _vector(value: Any, where: str, n: int = 3, lo=None, hi=None) -> np.ndarray:
     if not isinstance(value, (list, tuple)) or len(value) != n:
-        raise SceneError(where, f"expected a list of {n} numbers, got {json.dumps(value)[:40]}")
-    return np.array([_number(v, f"{where}[{i}]", lo=lo) for i, v in enumerate(value)])
+        raise SceneError(where, f"expected a list of {n} numbers, got {shown(value)}")
+    return np.array([_number(v, f"{where}[{i}]", lo=lo, hi=hi) for i, v in enumerate(value)])
+
+
+def _direction(v: np.ndarray) -> np.ndarray:
+    """A direction scaled by a power of two into [0.5, 1) when its size is extreme, so that its
+    squares and cross products neither overflow nor underflow; the scaling is exact, and a
+    direction of ordinary size is returned untouched (the same numbers, the same image)."""
+    big = float(np.abs(v).max())
+    if big == 0.0 or 1 / COORD_LIMIT <= big <= COORD_LIMIT:
+        return v
+    return np.ldexp(v, -math.frexp(big)[1])
 
 
 def _unit(value: Any, where: str) -> np.ndarray:
-    v = _vector(value, where)
+    v = _direction(_vector(value, where))
     length = float(np.linalg.norm(v))
     if length == 0.0:
         raise SceneError(where, "direction has zero length")
@@ -149,8 +197,25 @@ def _optional(obj: dict, key: str, default: Any) -> Any:
 
 def _text(value: Any, where: str) -> str:
     if not isinstance(value, str):
-        raise SceneError(where, f"expected a string, got {json.dumps(value)[:40]}")
+        raise SceneError(where, f"expected a string, got {shown(value)}")
     return value
+
+
+def _check_coordinates(meshes: Any) -> None:
+    """Vertex coordinates must be JSON numbers. _parse_meshes converts a mesh's vertices in one
+    numpy call, which would also take "5" and true; this looks at their types first."""
+    if not isinstance(meshes, list):
+        return
+    for i, mesh in enumerate(meshes):
+        verts = mesh.get("vertices") if isinstance(mesh, dict) else None
+        if not isinstance(verts, list):
+            continue
+        rows = [v for v in verts if isinstance(v, (list, tuple))]
+        if all(type(c) is float or (type(c) is int and abs(c) < 1e308) for v in rows for c in v):
+            continue
+        for k, v in enumerate(verts):  # the first bad one, to name it
+            if isinstance(v, (list, tuple)):
+                _vector(v, f"meshes[{i}].vertices[{k}]", n=len(v))
 
 
 # ---------------------------------------------------------------- the parts of a scene
@@ -162,11 +227,17 @@ def _parse_camera(data: Any) -> Camera:
         raise SceneError(where, "expected an object")
     eye = _vector(_need(data, "eye", where), f"{where}.eye")
     look_at = _vector(_need(data, "look_at", where), f"{where}.look_at")
-    up = _vector(_optional(data, "up", [0, 0, 1]), f"{where}.up")
-    fov = _number(_need(data, "fov_deg", where), f"{where}.fov_deg", 0, 180, True, True)
-    width = _integer(_need(data, "width", where), f"{where}.width", lo=1)
-    height = _integer(_need(data, "height", where), f"{where}.height", lo=1)
+    up = _direction(_vector(_optional(data, "up", [0, 0, 1]), f"{where}.up"))
+    fov = _number(_need(data, "fov_deg", where), f"{where}.fov_deg", FOV_MIN_DEG, 180, False, True)
+    width = _integer(_need(data, "width", where), f"{where}.width", lo=1, hi=IMAGE_SIDE_MAX)
+    height = _integer(_need(data, "height", where), f"{where}.height", lo=1, hi=IMAGE_SIDE_MAX)
     shift = _vector(_optional(data, "shift", [0, 0]), f"{where}.shift", n=2)
+    if np.abs(shift).max() > SHIFT_LIMIT:
+        big = shift[np.abs(shift).argmax()]
+        raise SceneError(
+            f"{where}.shift",
+            f"{big:g} is out of range (must be within +-{SHIFT_LIMIT:g} image widths)",
+        )
     _in_range(eye, f"{where}.eye")
     _in_range(look_at, f"{where}.look_at")
     forward = look_at - eye
@@ -199,15 +270,16 @@ def _parse_materials(data: Any) -> Materials:
         if not isinstance(m, dict):
             raise SceneError(w, "expected an object")
         names.append(_text(m.get("name", f"material{i}"), f"{w}.name"))
+        gain = {"lo": 0, "hi": GAIN_LIMIT}
         rows.append(
             (
-                _vector(m.get("color", [0.8, 0.8, 0.8]), f"{w}.color", lo=0),
-                _number(m.get("ka", 1.0), f"{w}.ka", lo=0),
-                _number(m.get("kd", 0.7), f"{w}.kd", lo=0),
-                _number(m.get("ks", 0.0), f"{w}.ks", lo=0),
+                _vector(m.get("color", [0.8, 0.8, 0.8]), f"{w}.color", **gain),
+                _number(m.get("ka", 1.0), f"{w}.ka", **gain),
+                _number(m.get("kd", 0.7), f"{w}.kd", **gain),
+                _number(m.get("ks", 0.0), f"{w}.ks", **gain),
                 _number(m.get("shininess", 10.0), f"{w}.shininess", lo=0),
                 _number(m.get("kt", 0.0), f"{w}.kt", lo=0, hi=1),
-                _number(m.get("ior", 1.0), f"{w}.ior", lo=0, lo_open=True),
+                _number(m.get("ior", 1.0), f"{w}.ior", *IOR_RANGE),
             )
         )
         calibrated.append(_calibrated_material(m, w, rows[-1]))
@@ -236,9 +308,12 @@ def _calibrated_material(m: dict, w: str, paper: tuple):
     a Transparent BSDF when ior == 1 (the ray goes straight on) or as glass otherwise.
     """
     color, _ka, kd, ks, _n, kt, ior = paper
-    albedo = _vector(m.get("albedo", (kd * color).tolist()), f"{w}.albedo", lo=0)
-    mirror = _vector(m.get("mirror", [ks] * 3), f"{w}.mirror", lo=0)
-    glass = _vector(m.get("glass", [kt if ior != 1.0 else 0.0] * 3), f"{w}.glass", lo=0)
+    # albedo's default kd * color can reach GAIN_LIMIT squared: still far inside float64.
+    albedo = _vector(m.get("albedo", (kd * color).tolist()), f"{w}.albedo", lo=0, hi=GAIN_LIMIT**2)
+    mirror = _vector(m.get("mirror", [ks] * 3), f"{w}.mirror", lo=0, hi=GAIN_LIMIT)
+    glass = _vector(
+        m.get("glass", [kt if ior != 1.0 else 0.0] * 3), f"{w}.glass", lo=0, hi=GAIN_LIMIT
+    )
     default_transparent = kt if ior == 1.0 else 0.0
     transparent = _number(m.get("transparent", default_transparent), f"{w}.transparent", lo=0, hi=1)
     return albedo, mirror, glass, transparent
@@ -320,12 +395,13 @@ def _parse_lights(data: Any) -> list[Light]:
         kind = _text(_need(lt, "type", w), f"{w}.type")
         position = _vector(_need(lt, "position", w), f"{w}.position")
         _in_range(position, f"{w}.position")
-        color = _vector(lt.get("color", [1, 1, 1]), f"{w}.color", lo=0)
-        intensity = _number(lt.get("intensity", 1.0), f"{w}.intensity", lo=0)
+        color = _vector(lt.get("color", [1, 1, 1]), f"{w}.color", lo=0, hi=GAIN_LIMIT)
+        intensity = _number(lt.get("intensity", 1.0), f"{w}.intensity", 0, RADIANCE_LIMIT)
         radiance = color * intensity
         # Calibrated mode (docs/cycles.md): Blender's Power in watts; without it, the add-on's
         # mapping backwards (intensity 1.0 is a 1000 W lamp, addon/export.py).
-        power_w = _number(lt.get("power_w", intensity * REFERENCE_POWER_W), f"{w}.power_w", lo=0)
+        power = lt.get("power_w", intensity * REFERENCE_POWER_W)
+        power_w = _number(power, f"{w}.power_w", 0, RADIANCE_LIMIT * REFERENCE_POWER_W)
         axis_cosine = lt.get("axis_cosine", False)
         if not isinstance(axis_cosine, bool):
             raise SceneError(f"{w}.axis_cosine", "expected true or false")
@@ -339,14 +415,14 @@ def _parse_lights(data: Any) -> list[Light]:
             lights[-1].axis_cosine = axis_cosine
         elif kind == "flap":
             direction = _unit(_need(lt, "direction", w), f"{w}.direction")
-            up = _vector(lt.get("up", [0, 1, 0]), f"{w}.up")
+            up = _direction(_vector(lt.get("up", [0, 1, 0]), f"{w}.up"))
             size = _vector(_need(lt, "size", w), f"{w}.size", n=2, lo=0)
             right = np.cross(direction, up)
             if not np.linalg.norm(right) > 1e-12 * np.linalg.norm(up):
                 raise SceneError(f"{w}.up", "is parallel to the light's direction (or zero)")
             lights.append(Light.flap(position, radiance, direction, up, size))
         else:
-            raise SceneError(f"{w}.type", f"unknown light type '{kind}' (point, spot or flap)")
+            raise SceneError(f"{w}.type", f"unknown light type {shown(kind)} (point, spot or flap)")
         lights[-1].power = color * power_w
     return lights
 
@@ -359,29 +435,79 @@ def load_scene(source: str | os.PathLike | dict) -> Scene:
 
     Raises SceneError with the file name, the place of the bad value and what is wrong.
     """
-    name = "<dict>"
-    if isinstance(source, dict):
-        data = source
-    else:
-        name = os.fspath(source)
-        try:
-            with open(name, encoding="utf-8") as fh:
-                text = fh.read()
-        except OSError as exc:
-            raise SceneError("", f"cannot read the scene ({exc.strerror})", name) from None
-        try:
-            data = json.loads(text, parse_constant=_reject_constant)
-        except json.JSONDecodeError as exc:
-            where = f"line {exc.lineno} column {exc.colno}"
-            raise SceneError(where, f"invalid JSON ({exc.msg})", name) from None
-        except SceneError as exc:
-            raise exc.with_source(name) from None
+    name = "<dict>" if isinstance(source, dict) else os.fsdecode(os.fspath(source))
     try:
-        return _build(data, name)
+        try:
+            data = source if isinstance(source, dict) else _parse_json(_read_text(name))
+            return _build(data, name)
+        except RecursionError:
+            # Python's json (and anything walking its result) recurses once per level.
+            raise SceneError(
+                "", "nested too deeply (arrays or objects inside each other)"
+            ) from None
     except SceneError as exc:
         if exc.source is None and name != "<dict>":
             raise exc.with_source(name) from None
         raise
+
+
+def scene_size_limit() -> int:
+    """The largest scene file read, in bytes: MAX_SCENE_BYTES or RAYTREE_MAX_SCENE_BYTES."""
+    text = os.environ.get(MAX_SCENE_BYTES_VARIABLE, "").strip()
+    if not text:
+        return MAX_SCENE_BYTES
+    if not text.isdigit():
+        raise SceneError("", f"{MAX_SCENE_BYTES_VARIABLE}={shown(text)} is not a number of bytes")
+    return int(text)
+
+
+def _read_text(name: str) -> str:
+    """The scene file's text. Only a regular file is read (a FIFO would block forever and
+    /dev/zero never end), and only up to scene_size_limit() bytes."""
+    limit = scene_size_limit()
+    try:
+        # O_NONBLOCK: opening a FIFO must not wait for a writer before fstat can refuse it.
+        fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+        with os.fdopen(fd, "rb") as fh:
+            info = os.fstat(fh.fileno())
+            if stat.S_ISDIR(info.st_mode):
+                raise SceneError("", "is a folder, not a scene file")
+            if not stat.S_ISREG(info.st_mode):
+                raise SceneError("", "is not a regular file (a pipe, device or socket)")
+            data = fh.read(limit + 1) if info.st_size <= limit else b"x" * (limit + 1)
+    except OSError as exc:
+        raise SceneError("", f"cannot read the scene ({exc.strerror})") from None
+    if len(data) > limit:
+        raise SceneError(
+            "", f"is larger than {limit} bytes (raise {MAX_SCENE_BYTES_VARIABLE} to read it)"
+        )
+    return _decode(data)
+
+
+def _decode(data: bytes) -> str:
+    if data[:2] in (b"\xff\xfe", b"\xfe\xff") or b"\x00" in data[:4]:
+        raise SceneError("", "is UTF-16 or UTF-32 text; save the scene as UTF-8")
+    try:
+        return data.decode("utf-8-sig")  # a byte-order mark, which some editors write, is skipped
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        column = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
+        raise SceneError(
+            f"line {line} column {column}",
+            f"not UTF-8 text (byte 0x{data[exc.start]:02x}); save the scene as UTF-8",
+        ) from None
+
+
+def _parse_json(text: str) -> Any:
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except json.JSONDecodeError as exc:
+        where = f"line {exc.lineno} column {exc.colno}"
+        raise SceneError(where, f"invalid JSON ({exc.msg})") from None
+    except SceneError:
+        raise
+    except ValueError:  # Python refuses to convert integer literals over 4300 digits
+        raise SceneError("", "a number has too many digits (over 4300)") from None
 
 
 def _reject_constant(token: str):
@@ -393,26 +519,31 @@ def _build(data: Any, name: str) -> Scene:
         raise SceneError("(top level)", "expected a JSON object")
     fmt = _need(data, "format", "(top level)")
     if fmt != FORMAT:
-        raise SceneError("format", f"expected '{FORMAT}', got {json.dumps(fmt)[:40]}")
+        raise SceneError("format", f"expected '{FORMAT}', got {shown(fmt)}")
     version = _integer(_need(data, "version", "(top level)"), "version")
     if version != VERSION:
-        raise SceneError("version", f"version {version} is not supported (this core reads 1)")
+        raise SceneError(
+            "version", f"version {shown(version)} is not supported (this core reads 1)"
+        )
     camera = _parse_camera(_need(data, "camera", "(top level)"))
     materials = _parse_materials(data.get("materials"))
+    _check_coordinates(data["meshes"] if "meshes" in data else None)
     verts, faces, mats = _parse_meshes(_need(data, "meshes", "(top level)"), len(materials))
     lights = _parse_lights(data.get("lights"))
-    background = _vector(data.get("background", [0, 0, 0]), "background", lo=0)
-    ambient = _vector(data.get("ambient", [0, 0, 0]), "ambient", lo=0)
+    background = _vector(data.get("background", [0, 0, 0]), "background", lo=0, hi=RADIANCE_LIMIT)
+    ambient = _vector(data.get("ambient", [0, 0, 0]), "ambient", lo=0, hi=RADIANCE_LIMIT)
     max_depth = _integer(data.get("max_depth", 2), "max_depth", lo=1)
     if max_depth > MAX_TREE_DEPTH:
-        raise SceneError("max_depth", f"{max_depth} is out of range (at most {MAX_TREE_DEPTH})")
+        raise SceneError(
+            "max_depth", f"{shown(max_depth)} is out of range (at most {MAX_TREE_DEPTH})"
+        )
     shading = _text(data.get("shading", "paper"), "shading")
     if shading not in SHADING_MODELS:
-        raise SceneError("shading", f"unknown model '{shading}' ({', '.join(SHADING_MODELS)})")
+        raise SceneError("shading", f"unknown model {shown(shading)} ({', '.join(SHADING_MODELS)})")
     visibility = _text(data.get("visibility", "nearest"), "visibility")
     if visibility not in VISIBILITY_RULES:
         raise SceneError(
-            "visibility", f"unknown rule '{visibility}' ({', '.join(VISIBILITY_RULES)})"
+            "visibility", f"unknown rule {shown(visibility)} ({', '.join(VISIBILITY_RULES)})"
         )
     polygons = Polygons.from_meshes(verts, faces, mats)
     warnings = []
