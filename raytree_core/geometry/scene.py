@@ -468,20 +468,28 @@ def _read_text(name: str) -> str:
     try:
         # O_NONBLOCK: opening a FIFO must not wait for a writer before fstat can refuse it.
         fd = os.open(name, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
+        try:
+            _check_file(os.fstat(fd), limit)
+        except SceneError:
+            os.close(fd)
+            raise
         with os.fdopen(fd, "rb") as fh:
-            info = os.fstat(fh.fileno())
-            if stat.S_ISDIR(info.st_mode):
-                raise SceneError("", "is a folder, not a scene file")
-            if not stat.S_ISREG(info.st_mode):
-                raise SceneError("", "is not a regular file (a pipe, device or socket)")
-            data = fh.read(limit + 1) if info.st_size <= limit else b"x" * (limit + 1)
+            data = fh.read(limit + 1)  # the file may have grown since fstat
     except OSError as exc:
         raise SceneError("", f"cannot read the scene ({exc.strerror})") from None
-    if len(data) > limit:
+    _check_file(None, limit, len(data))
+    return _decode(data)
+
+
+def _check_file(info: os.stat_result | None, limit: int, size: int | None = None) -> None:
+    if info is not None and stat.S_ISDIR(info.st_mode):
+        raise SceneError("", "is a folder, not a scene file")
+    if info is not None and not stat.S_ISREG(info.st_mode):
+        raise SceneError("", "is not a regular file (a pipe, device or socket)")
+    if (info.st_size if info is not None else size) > limit:
         raise SceneError(
             "", f"is larger than {limit} bytes (raise {MAX_SCENE_BYTES_VARIABLE} to read it)"
         )
-    return _decode(data)
 
 
 def _decode(data: bytes) -> str:

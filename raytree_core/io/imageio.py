@@ -1,10 +1,12 @@
 """Writing images: .npy (float32, linear) and .png (8-bit, sRGB-encoded), with the standard
-library only. Files are written to a temporary name and renamed, so a failed write never leaves
-a half-written image."""
+library only. Files are written whole or not at all (see _atomic_write): a failed or killed write
+never leaves a half-written image, nor, on Linux, a temporary file."""
 
 from __future__ import annotations
 
+import errno
 import os
+import secrets
 import struct
 import tempfile
 import zlib
@@ -65,8 +67,71 @@ def read_png(path) -> np.ndarray:
 
 
 def _atomic_write(path, write) -> None:
+    """Writes a file so that it appears whole or not at all, and a kill leaves nothing behind.
+
+    On Linux the data go into an unnamed file (O_TMPFILE) in the target's folder, which is
+    given its name only once complete: a process killed while writing (SIGKILL included)
+    leaves no file, as the kernel frees an unnamed file with its last descriptor. Elsewhere,
+    or on a file system without O_TMPFILE, a hidden temporary file ``.raytree-XXXXXXXX`` is
+    renamed; it is removed on any exception, KeyboardInterrupt included, but a SIGKILL (or a
+    SIGTERM the program does not turn into an exception) leaves it behind.
+    """
     path = os.fspath(path)
     folder = os.path.dirname(os.path.abspath(path))
+    if not _write_unnamed(path, folder, write):
+        _write_named(path, folder, write)
+
+
+def _write_unnamed(path: str, folder: str, write) -> bool:
+    """O_TMPFILE and a link through /proc/self/fd; False where that is not supported."""
+    if not hasattr(os, "O_TMPFILE") or not os.path.isdir("/proc/self/fd"):
+        return False
+    try:
+        # The mode goes through the umask as for open(): the permissions open() would give.
+        fd = os.open(folder, os.O_TMPFILE | os.O_WRONLY, 0o666)
+    except OSError as exc:
+        # EOPNOTSUPP: the file system has no unnamed files; EISDIR: a kernel before 3.11.
+        if exc.errno in (errno.EOPNOTSUPP, errno.EISDIR, errno.EINVAL):
+            return False
+        raise
+    with os.fdopen(fd, "wb") as fh:
+        write(fh)
+        fh.flush()
+        _link_into_place(f"/proc/self/fd/{fd}", path, folder)
+    return True
+
+
+def _link_into_place(unnamed: str, path: str, folder: str) -> None:
+    dirfd = os.open(folder, os.O_RDONLY | getattr(os, "O_DIRECTORY", 0))
+    try:
+        name = os.path.basename(path)
+        # A dir_fd makes os.link use linkat(AT_SYMLINK_FOLLOW), which links the file behind
+        # the /proc symlink rather than the symlink itself.
+        try:
+            os.link(unnamed, name, dst_dir_fd=dirfd, follow_symlinks=True)
+            return  # a new file: it gets its name in one step, no temporary name at all
+        except FileExistsError:
+            pass
+        # Replacing a file: a hidden name, then a rename over the old one. Only a kill in the
+        # microseconds between these two calls leaves the hidden name behind.
+        while True:
+            tmp = f".raytree-{secrets.token_hex(4)}"
+            try:
+                os.link(unnamed, tmp, dst_dir_fd=dirfd, follow_symlinks=True)
+                break
+            except FileExistsError:
+                continue
+        try:
+            os.replace(tmp, name, src_dir_fd=dirfd, dst_dir_fd=dirfd)
+        except BaseException:
+            os.unlink(tmp, dir_fd=dirfd)
+            raise
+    finally:
+        os.close(dirfd)
+
+
+def _write_named(path: str, folder: str, write) -> None:
+    """A hidden temporary file renamed when complete (where O_TMPFILE is missing)."""
     fd, tmp = tempfile.mkstemp(prefix=".raytree-", dir=folder)
     try:
         with os.fdopen(fd, "wb") as fh:
