@@ -7,6 +7,7 @@ checked here, once, so that the renderers can trust their input; a bad value rai
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import os
@@ -210,9 +211,14 @@ def _check_coordinates(meshes: Any) -> None:
         verts = mesh.get("vertices") if isinstance(mesh, dict) else None
         if not isinstance(verts, list):
             continue
-        rows = [v for v in verts if isinstance(v, (list, tuple))]
-        if all(type(c) is float or (type(c) is int and abs(c) < 1e308) for v in rows for c in v):
-            continue
+        try:  # the common case at C speed: all numbers, all within float64
+            flat = list(itertools.chain.from_iterable(verts))
+            if set(map(type, flat)) <= {float, int} and (
+                not flat or (-1e308 < min(flat) and max(flat) < 1e308)
+            ):
+                continue
+        except TypeError:  # a vertex that is not a list: _parse_meshes names it
+            pass
         for k, v in enumerate(verts):  # the first bad one, to name it
             if isinstance(v, (list, tuple)):
                 _vector(v, f"meshes[{i}].vertices[{k}]", n=len(v))

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import os
+import pathlib
 import signal
 import subprocess
 import sys
@@ -259,7 +260,7 @@ def write(fh):
     fh.flush()
     print("writing", flush=True)
     time.sleep(60)
-imageio.write_bytes(sys.argv[1], b"")  if False else imageio._atomic_write(sys.argv[1], write)
+imageio._atomic_write(sys.argv[1], write)
 """
 
 
@@ -271,7 +272,8 @@ def start_writer(target, mode, terminate_raises=False):
             "def _stop(n, f): raise SystemExit(143)\n"
             "signal.signal(signal.SIGTERM, _stop)\n" + code
         )
-    env = dict(os.environ, PYTHONPATH=os.getcwd() + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    root = str(pathlib.Path(__file__).resolve().parents[2])  # this checkout's raytree_core
+    env = dict(os.environ, PYTHONPATH=root + os.pathsep + os.environ.get("PYTHONPATH", ""))
     p = subprocess.Popen(
         [sys.executable, "-c", code, str(target), mode], stdout=subprocess.PIPE, text=True, env=env
     )
