@@ -11,6 +11,7 @@ from ..accel.octree import MIN_POLYGONS, make_search
 from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
 from .context import RenderContext
+from .limits import check_workers
 from .stats import Monitor, RenderStats
 from .table import NAMES
 from .table import algorithm as algorithm_row
@@ -46,8 +47,7 @@ def render(
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     spec = algorithm_row(algorithm)
-    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-        raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
+    workers = check_workers(workers)
     if spec.needs_mesh and (
         isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1
     ):
