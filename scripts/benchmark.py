@@ -1,4 +1,4 @@
-"""Speed and scale of RayTree's core, measured on this machine in one run (issue 8).
+"""Speed and scale of RayTree's core, measured on this machine in one run.
 
     .venv/bin/python scripts/benchmark.py [--quick] [--out DIR]
 

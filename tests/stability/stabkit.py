@@ -109,7 +109,7 @@ def render(s, algorithm="A", mesh=4, **kw):
 
 
 def pixel_directions(cam: dict, rows=None, cols=None):
-    """Unit directions of the pixel-centre rays, from the camera contract (issue 2), computed
+    """Unit directions of the pixel-centre rays, from the camera contract, computed
     here independently of raytree_core.geometry.camera: (H, W, 3)."""
     W, H = cam["width"], cam["height"]
     eye, look = np.asarray(cam["eye"], float), np.asarray(cam["look_at"], float)
