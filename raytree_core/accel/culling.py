@@ -21,6 +21,15 @@ same as testing the hit point on the plane, but two polygons that share an edge 
 edge from the same vertices with the same arithmetic, so a ray through the edge is inside exactly
 one of them (watertight; Woop, Benthin and Wald 2013; Haines, Graphics Gems IV): no ray falls
 through a mesh, none counts twice.
+
+One pipeline (``cull``) runs the four tests, in this order, for both searches (search.py), and
+keeps the one set of counters (``CullingCounters``): each pair is counted once as tested, and
+once by the first test that rejects it. The searches differ only in which pairs they propose
+and so in how tests a and b are evaluated: the brute force proposes every ray of a block
+against every polygon (``AllPairs``: a and b as matrix products, its speed), the octree a list
+of pairs (``ListedPairs``: a and b per pair). From test c on, every pair is computed alike.
+The polygon a ray leaves (``Rays.skip``: its origin lies on it) is never a candidate and is not
+counted as tested.
 """
 
 from __future__ import annotations
@@ -28,6 +37,8 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 
 import numpy as np
+
+from ..geometry.rays import Rays, basis
 
 EPS = np.finfo(np.float64).eps
 PAIR_BUDGET = 1 << 20  # elements of a (pairs x vertices) array processed at once
@@ -216,3 +227,135 @@ def test_d_inside_screen(polygons, screen, pi, row, col) -> np.ndarray:
         y = proj[..., 0] - row[sel, None]
         inside[sel] = crossing_inside(x, y)
     return inside
+
+
+def error_magnitude(polygons) -> np.ndarray:
+    """sqrt(3) times each polygon's largest coordinate: a bound on its vertices' and centre's
+    norms, the magnitude the error bounds of tests b and d are relative to."""
+    return polygons.magnitude * np.sqrt(3)
+
+
+class PairLayout:
+    """How ``cull`` sees the ray-polygon pairs it tests. A layout holds ``nd`` (N . D) and ``b``
+    ((C - O) . D, test b's) over the pairs' positions (``size`` of them), spreads per-ray and
+    per-polygon values over those positions (``per_ray``, ``per_polygon``), and from a mask of
+    positions kept gives the positions (``select``: a tuple of index arrays into nd), their
+    (ray, polygon) (``pairs_of``) and test c's oc = C - O and b per pair (``sphere_terms``)."""
+
+    @staticmethod
+    def select(mask):
+        """The positions of the pairs kept: a tuple of index arrays into the layout's arrays."""
+        return np.nonzero(mask)
+
+
+class AllPairs(PairLayout):
+    """Every ray of a block against every polygon (the brute force): arrays (rays, polygons),
+    tests a and b as matrix products, N . D and b = (C - O) . D = D . C - D . O."""
+
+    def __init__(self, rays: Rays, polygons):
+        d, o = rays.direction, rays.origin
+        self.nd = d @ polygons.normal.T
+        self.b = d @ polygons.center.T - np.einsum("ij,ij->i", d, o)[:, None]
+        self.size = self.nd.size
+
+    @staticmethod
+    def per_ray(v):
+        return v[:, None]
+
+    @staticmethod
+    def per_polygon(v):
+        return v[None, :]
+
+    @staticmethod
+    def skipped(skip):
+        """Where the pairs of a ray and the polygon it leaves are, and how many."""
+        rows = np.nonzero(skip >= 0)[0]
+        return (rows, skip[rows]), len(rows)
+
+    @staticmethod
+    def pairs_of(at):
+        """(ray, polygon) of the pairs at positions ``at``."""
+        return at
+
+    @staticmethod
+    def sphere_terms(rays: Rays, polygons, at, ri, pi):
+        """oc = C - O and b = oc . D per pair, for test c. The block's b (a difference of two
+        products) rounds differently: test c takes the per-pair one."""
+        oc = polygons.center[pi] - rays.origin[ri]
+        return oc, np.einsum("ij,ij->i", oc, rays.direction[ri])
+
+
+class ListedPairs(PairLayout):
+    """Given (ray, polygon) pairs (the octree's): N . D, oc = C - O and b = oc . D per pair; the
+    same b serves tests b and c."""
+
+    def __init__(self, rays: Rays, polygons, ri, pi):
+        self.ri, self.pi = ri, pi
+        d = rays.direction[ri]
+        self.nd = np.einsum("ij,ij->i", d, polygons.normal[pi])
+        self.oc = polygons.center[pi] - rays.origin[ri]
+        self.b = np.einsum("ij,ij->i", self.oc, d)
+        self.size = len(ri)
+
+    def per_ray(self, v):
+        return v[self.ri]
+
+    def per_polygon(self, v):
+        return v[self.pi]
+
+    def skipped(self, skip):
+        """Where the pairs of a ray and the polygon it leaves are, and how many."""
+        at = skip[self.ri] == self.pi
+        return at, int(np.count_nonzero(at))
+
+    def pairs_of(self, at):
+        """(ray, polygon) of the pairs at positions ``at``."""
+        return self.ri[at], self.pi[at]
+
+    def sphere_terms(self, rays: Rays, polygons, at, ri, pi):
+        """oc and b of the pairs at ``at``, for test c."""
+        return self.oc[at], self.b[at]
+
+
+def cull(rays: Rays, polygons, pairs, counters: CullingCounters, mag: np.ndarray):
+    """The paper's tests a, b, c, d, in its order, on the pairs of ``rays`` and ``polygons``
+    that ``pairs`` (a PairLayout: AllPairs or ListedPairs) lays out; ``mag`` is
+    error_magnitude(polygons). Adds each pair to ``counters`` once: as tested, then as rejected
+    by the first test that rejects it, or as passed.
+
+    Returns (ray index in ``rays``, polygon index, t, t's error bound) of the pairs that pass
+    all four and whose plane lies on the ray (t in (tmin, tmax); that check counts with d).
+    """
+    o_norm = np.linalg.norm(rays.origin, axis=1)
+    # a. (the polygon a ray leaves is never a candidate, and not counted)
+    pass_a = test_a_not_parallel(pairs.nd)
+    skipped, n_skip = pairs.skipped(rays.skip)
+    pass_a[skipped] = False
+    counters.tested += pairs.size - n_skip
+    counters.rejected_a += int(np.count_nonzero(~pass_a)) - n_skip
+    # b. error bound relative to the magnitudes
+    err_b = 8 * EPS * (pairs.per_polygon(mag) + pairs.per_ray(o_norm))
+    radius, tmax = pairs.per_polygon(polygons.radius), pairs.per_ray(rays.tmax)
+    keep = pass_a & test_b_in_front(pairs.b, radius, tmax, err_b)
+    counters.rejected_b += int(np.count_nonzero(pass_a)) - int(np.count_nonzero(keep))
+    # c. per pair from here on
+    at = pairs.select(keep)
+    ri, pi = pairs.pairs_of(at)
+    oc, b = pairs.sphere_terms(rays, polygons, at, ri, pi)
+    ok = test_c_sphere(oc, b, polygons.radius[pi])
+    counters.rejected_c += int(len(ok) - np.count_nonzero(ok))
+    at = tuple(a[ok] for a in at)
+    ri, pi = pairs.pairs_of(at)
+    oc = oc[ok]
+    # d. on the plane (the sphere's centre is the centroid, the plane's reference point), on
+    # the ray, inside the polygon
+    t, terr = plane_distance(
+        polygons.normal[pi], oc, pairs.nd[at], mag[pi], o_norm[ri], rays.origin_error[ri]
+    )
+    on_ray = (t > terr) & (t < rays.tmax[ri] - terr)
+    ri, pi, t, terr = ri[on_ray], pi[on_ray], t[on_ray], terr[on_ray]
+    u, w = basis(rays.direction[ri])
+    inside = test_d_inside(polygons, pi, rays.origin[ri], u, w)
+    counters.rejected_d += int(len(on_ray) - np.count_nonzero(inside))
+    counters.passed += int(np.count_nonzero(inside))
+    return ri[inside], pi[inside], t[inside], terr[inside]

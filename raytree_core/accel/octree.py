@@ -19,19 +19,23 @@ Why an octree, and this one:
   so a few numpy steps cover a ray's whole path); a ray leaves the batch as soon as it has a hit
   nearer than the entry of its next cell (``intersect``), or an opaque polygon on its segment
   (``transmittance``).
-* The paper's tests a to d (culling.py, with the brute force's error bounds) run, pair by pair,
-  on the polygons of the visited cells, so the counters keep their meaning: ``tested``
-  counts the (ray, polygon) pairs the octree let through (each pair once, even when the polygon
-  sits in several cells the ray crosses), and each test's rejections among them.
+* The paper's tests a to d run through the brute force's pipeline (culling.cull, the same error
+  bounds), pair by pair (culling.ListedPairs) on the polygons of the visited cells, so the
+  counters keep their meaning: ``tested`` counts the (ray, polygon) pairs the octree let
+  through (each pair once, even when the polygon sits in several cells the ray crosses), and
+  each test's rejections among them.
 
 Exactness. The nearest hit is chosen among the candidates found with the same rule as the brute
-force (intersect.nearest_per_key: ties within the error bounds go to the lowest polygon index).
+force (search.nearest_per_key: ties within the error bounds go to the lowest polygon index).
 Polygon boxes are padded by their rounding margin and the slab test has a slack, so a polygon
 the ray meets is always in a cell the ray is found to cross; a ray goes on to its next cell
 while that cell starts within ``TIE_MARGIN`` (relative to the scene's size) of its best hit, so
 polygons that tie with the best hit are found too. Hence the same polygon as the brute force
-at every ray (test_13). The one possible difference: t comes from a pairwise dot product
-instead of a matrix product, which may round differently in the last bit.
+at every ray (test_13). The one possible difference: N . D, and so t, comes from a pairwise dot
+product instead of a matrix product, which may round differently in the last bit.
+
+The search protocol (search.py) is the octree's interface; ``make_search`` and
+``MIN_POLYGONS`` (which search C and D use) live there and are re-exported here.
 """
 
 from __future__ import annotations
@@ -40,29 +44,21 @@ import time
 
 import numpy as np
 
-from ..geometry.rays import Rays, basis
-from .brute_force import nearest_per_key
-from .culling import (
-    EPS,
-    CullingCounters,
-    plane_distance,
-    test_a_not_parallel,
-    test_b_in_front,
-    test_c_sphere,
-    test_d_inside,
-)
+from ..geometry.rays import Rays
+from .culling import EPS, CullingCounters, ListedPairs, cull, error_magnitude
+from .search import MIN_POLYGONS, make_search, nearest_per_key
+
+__all__ = ["MIN_POLYGONS", "Octree", "make_search", "polygon_boxes"]
 
 LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting helps)
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most
-# Fewer polygons than this and no tree is built: the brute force is faster (chosen by
-# measurement, docs/performance.md; scripts/benchmark.py measures the crossover again).
-MIN_POLYGONS = 64
 RAYS_PER_CHUNK = 1 << 14  # bounds the (ray, cell) and (ray, polygon) arrays of one batch
 TIE_MARGIN = 1e-7  # relative to the scene's size: how far past its best hit a ray looks on
 MAX_CELLS_PER_ROUND = 32
 
 
-_OCTANT_BITS = np.stack([(np.arange(8) >> k) & 1 for k in range(3)], axis=1)  # (8, 3)
+# (8, 3): octant bit k set = upper half on axis k (octant = x + 2 y + 4 z)
+_BITS = np.stack([(np.arange(8) >> k) & 1 for k in range(3)], axis=1).astype(bool)
 
 
 def polygon_boxes(polygons):
@@ -75,103 +71,30 @@ def polygon_boxes(polygons):
 
 
 class Octree:
-    """Search of Algorithms C and D: the interface of intersect.BruteForce over an octree."""
+    """Search of Algorithms C and D (a search.Search): the brute force's answers, found among
+    the polygons of the cells each ray crosses."""
 
     name = "octree"
 
     def __init__(self, polygons, leaf_size: int = LEAF_SIZE, max_depth: int = MAX_DEPTH):
         t0 = time.perf_counter()
         self.polygons = polygons
-        P = len(polygons)
-        self.P = P
+        self.P = len(polygons)
         plo, phi = polygon_boxes(polygons)
-        root_lo, root_hi = plo.min(axis=0), phi.max(axis=0)
-        # A flat scene (all polygons in one plane) still gets a box of some thickness.
-        size = float((root_hi - root_lo).max())
-        self.scale = size + float(np.abs(np.concatenate([root_lo, root_hi])).max())
-        root_lo = root_lo - 1e-9 * self.scale
-        root_hi = root_hi + 1e-9 * self.scale
-        los, his, first_child, leaf_start, leaf_count = [root_lo[None]], [root_hi[None]], [], [], []
-        leaf_polys = []
-        n_nodes = 1
-        level_nodes = np.array([0])  # global ids of this level's nodes
-        level_lo, level_hi = root_lo[None], root_hi[None]
-        pn = np.zeros(P, dtype=np.int64)  # (node within level, polygon) pairs
-        pp = np.arange(P, dtype=np.int64)
-        n_leaf_polys = 0
-        depth = 0
-        bits = _OCTANT_BITS.astype(bool)  # (8, 3): octant bit k set = upper half on axis k
-        while len(level_nodes):
-            n_level = len(level_nodes)
-            counts = np.bincount(pn, minlength=n_level)
-            split = counts > leaf_size if depth < max_depth else np.zeros(n_level, bool)
-            child_pn = child_pp = None
-            if split.any():
-                mid = (level_lo + level_hi) / 2
-                sel = split[pn]
-                spn, spp = pn[sel], pp[sel]
-                m = mid[spn]
-                low = plo[spp] <= m  # (pairs, 3): the box reaches the lower half on each axis
-                high = phi[spp] >= m
-                # pair x octant: octant bit k set = upper half on axis k
-                inside = np.where(bits[None], high[:, None, :], low[:, None, :]).all(axis=2)
-                rows, octs = np.nonzero(inside)
-                split_rank = np.cumsum(split) - 1
-                child_pn = split_rank[spn[rows]] * 8 + octs
-                child_pp = spp[rows]
-                # No progress: a child keeps every polygon of its parent. Such a node stays a
-                # leaf (its polygons all cross the middle; splitting would only copy them).
-                per_child = np.bincount(child_pn, minlength=8 * int(split.sum())).reshape(-1, 8)
-                stuck = per_child.max(axis=1) >= counts[split]
-                if stuck.any():
-                    split_ids = np.nonzero(split)[0]
-                    split[split_ids[stuck]] = False
-                    keep_rows = ~stuck[child_pn // 8]
-                    child_pn, child_pp = child_pn[keep_rows], child_pp[keep_rows]
-                    new_rank = np.cumsum(~stuck) - 1
-                    child_pn = new_rank[child_pn // 8] * 8 + child_pn % 8
-            # This level's leaves: their polygons, grouped by node.
-            leaf = ~split
-            fc = np.full(n_level, -1, dtype=np.int64)
-            ls = np.zeros(n_level, dtype=np.int64)
-            lc = np.where(leaf, counts, 0)
-            lsel = leaf[pn]
-            order = np.argsort(pn[lsel], kind="stable")
-            leaf_polys.append(pp[lsel][order])
-            ls[leaf] = n_leaf_polys + (np.cumsum(lc) - lc)[leaf]
-            n_leaf_polys += int(lc.sum())
-            n_split = int(split.sum())
-            fc[split] = n_nodes + 8 * np.arange(n_split)
-            first_child.append(fc)
-            leaf_start.append(ls)
-            leaf_count.append(lc)
-            if n_split == 0:
-                break
-            # Children's cells, eight per split node, in octant order.
-            slo, shi = level_lo[split], level_hi[split]
-            smid = (slo + shi) / 2
-            clo = np.where(bits[None], smid[:, None, :], slo[:, None, :]).reshape(-1, 3)
-            chi = np.where(bits[None], shi[:, None, :], smid[:, None, :]).reshape(-1, 3)
-            los.append(clo)
-            his.append(chi)
-            level_nodes = n_nodes + np.arange(8 * n_split)
-            n_nodes += 8 * n_split
-            level_lo, level_hi = clo, chi
-            pn, pp = child_pn, child_pp
-            depth += 1
-        self.lo = np.concatenate(los)
-        self.hi = np.concatenate(his)
+        root_lo, root_hi, self.scale = _root_cell(plo, phi)
+        tree = _Builder(plo, phi, leaf_size, max_depth)
+        self.depth = tree.build(root_lo, root_hi)
+        self.lo = np.concatenate(tree.los)
+        self.hi = np.concatenate(tree.his)
         self.mid = (self.lo + self.hi) / 2  # the same numbers the children's cells are made of
-        self.first_child = np.concatenate(first_child)
-        self.leaf_start = np.concatenate(leaf_start)
-        self.leaf_count = np.concatenate(leaf_count)
-        self.leaf_polys = np.concatenate(leaf_polys) if leaf_polys else np.zeros(0, np.int64)
+        self.first_child = np.concatenate(tree.first_child)
+        self.leaf_start = np.concatenate(tree.leaf_start)
+        self.leaf_count = np.concatenate(tree.leaf_count)
+        self.leaf_polys = np.concatenate(tree.leaf_polys)
         # A node is worth visiting when some polygon is below it.
-        self.nonempty = _propagate_nonempty(self.first_child, self.leaf_count > 0, depth)
-        self.depth = depth
+        self.nonempty = _propagate_nonempty(self.first_child, self.leaf_count > 0, self.depth)
         self.build_seconds = time.perf_counter() - t0
-        # constants of the culling tests, as in intersect.candidate_hits
-        self._mag = polygons.magnitude * np.sqrt(3)
+        self._mag = error_magnitude(polygons)  # the culling pipeline's, as the brute force's
 
     def info(self) -> dict:
         leaves = (self.first_child < 0) & (self.leaf_count > 0)
@@ -189,14 +112,14 @@ class Octree:
         """The non-empty leaf cells each ray's segment crosses, near to far: CSR arrays
         (start (N + 1,), cell ids, entry distance).
 
-        Breadth-first: per level, every (ray, inner node) pair takes the distances to the node's
-        three planes per axis (low side, middle, high side); each of the eight children's slab
-        interval is made of two of them, so the children cost no box lookups of their own.
+        Breadth-first: per level, every (ray, node) pair still crossing its node's cell is
+        kept; a leaf's pair is an answer, an inner node's expands to its non-empty children
+        (``_child_slabs``).
         """
         N = len(rays)
-        o, d, tmax = rays.origin, rays.direction, rays.tmax
+        o, tmax = rays.origin, rays.tmax
         with np.errstate(divide="ignore"):
-            inv = 1.0 / d
+            inv = 1.0 / rays.direction
         slack = 1e-9 * (self.scale + np.abs(o).max(axis=1))
         with np.errstate(invalid="ignore", over="ignore"):
             t1 = (self.lo[0] - o) * inv
@@ -222,23 +145,9 @@ class Octree:
             ray, node, fc = ray[inner], node[inner], fc[inner]
             if len(ray) == 0:
                 break
-            planes = np.stack([self.lo[node], self.mid[node], self.hi[node]], axis=2)  # (n,3,3)
-            with np.errstate(invalid="ignore", over="ignore"):
-                T = (planes - o[ray][:, :, None]) * inv[ray][:, :, None]
-            lo_t = np.minimum(T[:, :, :2], T[:, :, 1:])  # (n, axis, half); nan: no bound
-            hi_t = np.maximum(T[:, :, :2], T[:, :, 1:])
-            # octant = x + 2 y + 4 z (its bit k: the upper half on axis k), by broadcasting
-            tn = np.fmax(
-                np.fmax(lo_t[:, 2, :, None, None], lo_t[:, 1, None, :, None]),
-                lo_t[:, 0, None, None, :],
-            ).reshape(-1, 8)
-            tf = np.fmin(
-                np.fmin(hi_t[:, 2, :, None, None], hi_t[:, 1, None, :, None]),
-                hi_t[:, 0, None, None, :],
-            ).reshape(-1, 8)
+            tn, tf = self._child_slabs(node, o[ray], inv[ray])
             child = fc[:, None] + np.arange(8)
-            keep = self.nonempty[child]
-            rows, octs = np.nonzero(keep)
+            rows, octs = np.nonzero(self.nonempty[child])
             ray, node = ray[rows], child[rows, octs]
             tn, tf = tn[rows, octs], tf[rows, octs]
         r = np.concatenate(out_r)
@@ -248,6 +157,27 @@ class Octree:
         r, c, t = r[order], c[order], t[order]
         start = np.searchsorted(r, np.arange(N + 1))
         return start, c, t
+
+    def _child_slabs(self, node, o, inv):
+        """Slab intervals (tn, tf), (n, 8) in octant order, of the eight children of each
+        (ray, inner node) pair: the distances to the node's three planes per axis (low side,
+        middle, high side); each child's interval is made of two of them, so the children cost
+        no box lookups of their own."""
+        planes = np.stack([self.lo[node], self.mid[node], self.hi[node]], axis=2)  # (n, 3, 3)
+        with np.errstate(invalid="ignore", over="ignore"):
+            T = (planes - o[:, :, None]) * inv[:, :, None]
+        lo_t = np.minimum(T[:, :, :2], T[:, :, 1:])  # (n, axis, half); nan: no bound
+        hi_t = np.maximum(T[:, :, :2], T[:, :, 1:])
+        # octant = x + 2 y + 4 z (its bit k: the upper half on axis k), by broadcasting
+        tn = np.fmax(
+            np.fmax(lo_t[:, 2, :, None, None], lo_t[:, 1, None, :, None]),
+            lo_t[:, 0, None, None, :],
+        ).reshape(-1, 8)
+        tf = np.fmin(
+            np.fmin(hi_t[:, 2, :, None, None], hi_t[:, 1, None, :, None]),
+            hi_t[:, 0, None, None, :],
+        ).reshape(-1, 8)
+        return tn, tf
 
     def _rounds(self, rays: Rays, counters: CullingCounters, stop):
         """Visits the cells of every ray near to far in rounds; yields the candidate hits of
@@ -275,7 +205,9 @@ class Octree:
                 keys = keys[~_sorted_isin(keys, seen)]
             seen = np.union1d(seen, keys) if len(seen) else keys
             ri, pi = np.divmod(keys, P)
-            yield self._test_pairs(rays, ri, pi, counters)
+            yield cull(
+                rays, self.polygons, ListedPairs(rays, self.polygons, ri, pi), counters, self._mag
+            )
             more = active[cur[active] < end[active]]
             if len(more):
                 done = stop(more, entry[cur[more]])
@@ -285,50 +217,6 @@ class Octree:
                 seen = seen[np.isin(seen // P, more, assume_unique=False)]
             active = more
             per_ray = min(2 * per_ray, MAX_CELLS_PER_ROUND)
-
-    def _test_pairs(self, rays: Rays, ri, pi, counters: CullingCounters):
-        """Tests a to d on (ray, polygon) pairs, as intersect.candidate_hits does on a block."""
-        polys = self.polygons
-        skip = rays.skip[ri] == pi
-        ri, pi = ri[~skip], pi[~skip]
-        counters.tested += len(ri)
-        o, d = rays.origin[ri], rays.direction[ri]
-        normal = polys.normal[pi]
-        # a, b and c are cheap: all three on every pair, then one compaction (the counts are
-        # those of the paper's order: each test counts what the earlier ones let through).
-        nd = np.einsum("ij,ij->i", d, normal)
-        pass_a = test_a_not_parallel(nd)
-        # b = (C - O) . D per pair; the same b serves test c.
-        oc = polys.center[pi] - o
-        o_norm = np.linalg.norm(o, axis=1)
-        b = np.einsum("ij,ij->i", oc, d)
-        err_b = 8 * EPS * (self._mag[pi] + o_norm)
-        radius = polys.radius[pi]
-        pass_b = pass_a & test_b_in_front(b, radius, rays.tmax[ri], err_b)
-        pass_c = pass_b & test_c_sphere(oc, b, radius)
-        n_a, n_b, n_c = (int(np.count_nonzero(m)) for m in (pass_a, pass_b, pass_c))
-        counters.rejected_a += len(ri) - n_a
-        counters.rejected_b += n_a - n_b
-        counters.rejected_c += n_b - n_c
-        ri, pi, o, d, nd, normal, oc, o_norm = (
-            v[pass_c] for v in (ri, pi, o, d, nd, normal, oc, o_norm)
-        )
-        # d.
-        t, terr = plane_distance(normal, oc, nd, self._mag[pi], o_norm, rays.origin_error[ri])
-        on_ray = (t > terr) & (t < rays.tmax[ri] - terr)
-        ri, pi, o, d, t, terr = (
-            ri[on_ray],
-            pi[on_ray],
-            o[on_ray],
-            d[on_ray],
-            t[on_ray],
-            terr[on_ray],
-        )
-        u, w = basis(d)
-        inside = test_d_inside(polys, pi, o, u, w)
-        counters.rejected_d += int(len(on_ray) - np.count_nonzero(inside))
-        counters.passed += int(np.count_nonzero(inside))
-        return ri[inside], pi[inside], t[inside], terr[inside]
 
     # ------------------------------------------------------------------ the search interface
 
@@ -380,6 +268,116 @@ class Octree:
         return S
 
 
+def _root_cell(plo, phi):
+    """The root's cell (lo, hi) around every polygon box, and the scene's scale (its size plus
+    its distance from the origin, what the slacks are relative to)."""
+    root_lo, root_hi = plo.min(axis=0), phi.max(axis=0)
+    size = float((root_hi - root_lo).max())
+    scale = size + float(np.abs(np.concatenate([root_lo, root_hi])).max())
+    # A flat scene (all polygons in one plane) still gets a box of some thickness.
+    return root_lo - 1e-9 * scale, root_hi + 1e-9 * scale, scale
+
+
+class _Builder:
+    """The octree built level by level, in numpy: per level, which nodes split (``_split_level``),
+    the leaves' polygons and the split nodes' first child (``_leaves``), the children's cells
+    (``_child_cells``). Node arrays are appended per level, in the order of the node ids."""
+
+    def __init__(self, plo, phi, leaf_size: int, max_depth: int):
+        self.plo, self.phi = plo, phi
+        self.leaf_size, self.max_depth = leaf_size, max_depth
+        self.los, self.his, self.first_child = [], [], []
+        self.leaf_start, self.leaf_count, self.leaf_polys = [], [], []
+        self.n_nodes = 1
+        self.n_leaf_polys = 0
+
+    def build(self, root_lo, root_hi) -> int:
+        """Builds every level from the root's cell; returns the depth."""
+        P = len(self.plo)
+        lo, hi = root_lo[None], root_hi[None]
+        self.los.append(lo)
+        self.his.append(hi)
+        pn = np.zeros(P, dtype=np.int64)  # (node within level, polygon) pairs
+        pp = np.arange(P, dtype=np.int64)
+        depth = 0
+        while True:
+            counts = np.bincount(pn, minlength=len(lo))
+            if depth < self.max_depth:
+                split = counts > self.leaf_size
+            else:
+                split = np.zeros(len(lo), bool)
+            child_pn = child_pp = None
+            if split.any():
+                child_pn, child_pp = self._split_level(lo, hi, pn, pp, counts, split)
+            n_split = self._leaves(split, counts, pn, pp)
+            if n_split == 0:
+                return depth
+            lo, hi = self._child_cells(lo[split], hi[split])
+            pn, pp = child_pn, child_pp
+            depth += 1
+
+    def _split_level(self, lo, hi, pn, pp, counts, split):
+        """The (child, polygon) pairs of the nodes that ``split`` (changed in place: a node
+        that would not progress stays a leaf). A polygon goes to every child its box touches;
+        children are numbered 8 x (rank among split nodes) + octant."""
+        mid = (lo + hi) / 2
+        sel = split[pn]
+        spn, spp = pn[sel], pp[sel]
+        m = mid[spn]
+        low = self.plo[spp] <= m  # (pairs, 3): the box reaches the lower half on each axis
+        high = self.phi[spp] >= m
+        # pair x octant: octant bit k set = upper half on axis k
+        inside = np.where(_BITS[None], high[:, None, :], low[:, None, :]).all(axis=2)
+        rows, octs = np.nonzero(inside)
+        split_rank = np.cumsum(split) - 1
+        child_pn = split_rank[spn[rows]] * 8 + octs
+        child_pp = spp[rows]
+        # No progress: a child keeps every polygon of its parent. Such a node stays a leaf (its
+        # polygons all cross the middle; splitting would only copy them).
+        per_child = np.bincount(child_pn, minlength=8 * int(split.sum())).reshape(-1, 8)
+        stuck = per_child.max(axis=1) >= counts[split]
+        if stuck.any():
+            split_ids = np.nonzero(split)[0]
+            split[split_ids[stuck]] = False
+            keep_rows = ~stuck[child_pn // 8]
+            child_pn, child_pp = child_pn[keep_rows], child_pp[keep_rows]
+            new_rank = np.cumsum(~stuck) - 1
+            child_pn = new_rank[child_pn // 8] * 8 + child_pn % 8
+        return child_pn, child_pp
+
+    def _leaves(self, split, counts, pn, pp) -> int:
+        """Records this level's nodes: the leaves' polygons, grouped by node, and the first
+        child of every split node (eight children each, numbered after every node so far).
+        Returns how many nodes split."""
+        n_level = len(split)
+        leaf = ~split
+        fc = np.full(n_level, -1, dtype=np.int64)
+        ls = np.zeros(n_level, dtype=np.int64)
+        lc = np.where(leaf, counts, 0)
+        lsel = leaf[pn]
+        order = np.argsort(pn[lsel], kind="stable")
+        self.leaf_polys.append(pp[lsel][order])
+        ls[leaf] = self.n_leaf_polys + (np.cumsum(lc) - lc)[leaf]
+        self.n_leaf_polys += int(lc.sum())
+        n_split = int(split.sum())
+        fc[split] = self.n_nodes + 8 * np.arange(n_split)
+        self.n_nodes += 8 * n_split
+        self.first_child.append(fc)
+        self.leaf_start.append(ls)
+        self.leaf_count.append(lc)
+        return n_split
+
+    def _child_cells(self, slo, shi):
+        """The children's cells of the split nodes' cells (slo, shi), eight per node in octant
+        order; recorded, and returned as the next level's."""
+        smid = (slo + shi) / 2
+        clo = np.where(_BITS[None], smid[:, None, :], slo[:, None, :]).reshape(-1, 3)
+        chi = np.where(_BITS[None], shi[:, None, :], smid[:, None, :]).reshape(-1, 3)
+        self.los.append(clo)
+        self.his.append(chi)
+        return clo, chi
+
+
 def _propagate_nonempty(first_child, nonempty, depth):
     """A node is non-empty when it is a leaf with polygons or has a non-empty child: one
     vectorized step per level, from the leaves up."""
@@ -396,13 +394,3 @@ def _sorted_isin(keys, sorted_set):
     at = np.searchsorted(sorted_set, keys)
     at = np.minimum(at, len(sorted_set) - 1)
     return sorted_set[at] == keys
-
-
-def make_search(polygons, min_polygons: int = MIN_POLYGONS):
-    """The search of Algorithms C and D: an octree, or the brute force below ``min_polygons``
-    (where building and walking a tree costs more than it saves)."""
-    from .brute_force import BruteForce
-
-    if len(polygons) < max(1, min_polygons):
-        return BruteForce(polygons)
-    return Octree(polygons)

@@ -102,6 +102,23 @@ class Camera:
         c1 = np.full(P, -1, dtype=np.int64)
         if P == 0:
             return r0, r1, c0, c1
+        (rmin, rmax, cmin, cmax), visible = self._projected_bounds(polygons)
+        H, W = self.height, self.width
+        with np.errstate(invalid="ignore"):
+            lo_r = np.clip(np.floor(rmin) - 1, 0, H - 1)
+            hi_r = np.clip(np.ceil(rmax) + 1, 0, H - 1)
+            lo_c = np.clip(np.floor(cmin) - 1, 0, W - 1)
+            hi_c = np.clip(np.ceil(cmax) + 1, 0, W - 1)
+        inside = visible & (rmax >= -1) & (rmin <= H) & (cmax >= -1) & (cmin <= W)
+        r0[inside] = lo_r[inside]
+        r1[inside] = hi_r[inside]
+        c0[inside] = lo_c[inside]
+        c1[inside] = hi_c[inside]
+        return r0, r1, c0, c1
+
+    def _projected_bounds(self, polygons):
+        """Fractional pixel bounds (rmin, rmax, cmin, cmax) of every polygon's projection (of
+        its part in front of the eye), and which polygons have any such part (visible)."""
         cam = self.to_camera(polygons.vertices)
         z = cam[:, 2]
         z_near = self.near_plane(polygons)
@@ -128,32 +145,29 @@ class Camera:
             rmin[p], rmax[p], cmin[p], cmax[p] = rr.min(), rr.max(), cc.min(), cc.max()
         visible = front.copy()
         visible[crossing] = True
+        close = self._near_eye(polygons, np.nonzero(~front & (zmax > 0))[0], z_near)
+        rmin[close], rmax[close], cmin[close], cmax[close] = -1, self.height, -1, self.width
+        visible[close] = True
+        return (rmin, rmax, cmin, cmax), visible
+
+    def _near_eye(self, polygons, near, z_near):
+        """Of the polygons ``near`` (not wholly in front of the near plane), those whose plane
+        passes within reach of the eye: their envelope is the whole image.
+
+        The clip leaves out a polygon's points closer to the eye than z_near (1e-9 of the
+        scene's size); within the view they lie within a few z_near of the eye, so only a
+        polygon whose plane passes that close to the eye can show them (an eye 1e-6 from a
+        surface of a 1e3 scene: docs/stability.md). The exact test d, in ray space, decides
+        each pixel.
+        """
+        if len(near) == 0:
+            return near
         H, W = self.height, self.width
-        # The clip leaves out a polygon's points closer to the eye than z_near (1e-9 of the
-        # scene's size); within the view they lie within a few z_near of the eye, so only a
-        # polygon whose plane passes that close to the eye can show them (an eye 1e-6 from a
-        # surface of a 1e3 scene: docs/stability.md). Its envelope is the whole image; the
-        # exact test d, in ray space, decides each pixel.
-        near = np.nonzero(~front & (zmax > 0))[0]
-        if len(near):
-            reach = 4 * z_near * (1 + self.tan_half * (1 + H / W + 2 * np.abs(self.shift).sum()))
-            gap = np.abs(
-                np.einsum("ij,ij->i", polygons.normal[near], polygons.centroid[near] - self.eye)
-            )
-            close = near[gap <= reach + 64 * np.finfo(np.float64).eps * polygons.magnitude[near]]
-            rmin[close], rmax[close], cmin[close], cmax[close] = -1, H, -1, W
-            visible[close] = True
-        with np.errstate(invalid="ignore"):
-            lo_r = np.clip(np.floor(rmin) - 1, 0, H - 1)
-            hi_r = np.clip(np.ceil(rmax) + 1, 0, H - 1)
-            lo_c = np.clip(np.floor(cmin) - 1, 0, W - 1)
-            hi_c = np.clip(np.ceil(cmax) + 1, 0, W - 1)
-        inside = visible & (rmax >= -1) & (rmin <= H) & (cmax >= -1) & (cmin <= W)
-        r0[inside] = lo_r[inside]
-        r1[inside] = hi_r[inside]
-        c0[inside] = lo_c[inside]
-        c1[inside] = hi_c[inside]
-        return r0, r1, c0, c1
+        reach = 4 * z_near * (1 + self.tan_half * (1 + H / W + 2 * np.abs(self.shift).sum()))
+        gap = np.abs(
+            np.einsum("ij,ij->i", polygons.normal[near], polygons.centroid[near] - self.eye)
+        )
+        return near[gap <= reach + 64 * np.finfo(np.float64).eps * polygons.magnitude[near]]
 
 
 def _clip_near(pts: np.ndarray, z_near: float) -> np.ndarray:

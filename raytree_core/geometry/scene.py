@@ -253,60 +253,68 @@ def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[l
         w = f"meshes[{i}]"
         if not isinstance(mesh, dict):
             raise SceneError(w, "expected an object")
-        verts = _need(mesh, "vertices", w)
-        if not isinstance(verts, list):
-            raise SceneError(f"{w}.vertices", "expected a list of [x, y, z]")
-        try:
-            v = np.array(verts, dtype=np.float64)
-        except (ValueError, TypeError):
-            v = None
-        if v is None or v.ndim != 2 or v.shape[1] != 3 or (len(verts) == 0):
-            if len(verts) == 0:
-                v = np.zeros((0, 3))
-            else:
-                for k, vert in enumerate(verts):  # find the first bad one, to name it
-                    _vector(vert, f"{w}.vertices[{k}]")
-                raise SceneError(f"{w}.vertices", "expected a list of [x, y, z]")
-        bad = np.nonzero(~np.isfinite(v).all(axis=1))[0]
-        if len(bad):
-            raise SceneError(f"{w}.vertices[{bad[0]}]", "expected finite numbers")
-        far = np.nonzero((np.abs(v) > COORD_LIMIT).any(axis=1))[0]
-        if len(far):
-            _in_range(v[far[0]], f"{w}.vertices[{far[0]}]")
-        faces = _need(mesh, "faces", w)
-        if not isinstance(faces, list):
-            raise SceneError(f"{w}.faces", "expected a list of lists of vertex indices")
-        nv = len(v)
-        checked = []
-        for k, face in enumerate(faces):
-            fw = f"{w}.faces[{k}]"
-            if not isinstance(face, list) or len(face) < 3:
-                raise SceneError(fw, "a face needs a list of at least 3 vertex indices")
-            for idx in face:
-                if isinstance(idx, bool) or not isinstance(idx, int):
-                    raise SceneError(fw, f"vertex index {json.dumps(idx)[:20]} is not an integer")
-                if idx < 0 or idx >= nv:
-                    raise SceneError(
-                        fw, f"vertex index {idx} out of range (mesh has {nv} vertices)"
-                    )
-            checked.append(face)
-        mat = mesh.get("material", 0)
-        if isinstance(mat, list):
-            if len(mat) != len(faces):
-                raise SceneError(f"{w}.material", f"has {len(mat)} entries for {len(faces)} faces")
-            mats = [_integer(m, f"{w}.material[{k}]", lo=0) for k, m in enumerate(mat)]
-        else:
-            mats = [_integer(mat, f"{w}.material", lo=0)] * len(faces)
-        for k, m in enumerate(mats):
-            if m >= n_materials:
-                place = f"{w}.material" + (f"[{k}]" if isinstance(mat, list) else "")
-                raise SceneError(
-                    place, f"material index {m} out of range (scene has {n_materials})"
-                )
+        v = _parse_vertices(_need(mesh, "vertices", w), w)
+        faces = _parse_faces(_need(mesh, "faces", w), len(v), w)
         all_vertices.append(v)
-        all_faces.append(checked)
-        all_materials.append(mats)
+        all_faces.append(faces)
+        all_materials.append(_parse_face_materials(mesh, len(faces), n_materials, w))
     return all_vertices, all_faces, all_materials
+
+
+def _parse_vertices(verts: Any, w: str) -> np.ndarray:
+    """A mesh's vertices as an (n, 3) array of finite numbers within COORD_LIMIT."""
+    if not isinstance(verts, list):
+        raise SceneError(f"{w}.vertices", "expected a list of [x, y, z]")
+    try:
+        v = np.array(verts, dtype=np.float64)
+    except (ValueError, TypeError):
+        v = None
+    if v is None or v.ndim != 2 or v.shape[1] != 3 or (len(verts) == 0):
+        if len(verts) == 0:
+            v = np.zeros((0, 3))
+        else:
+            for k, vert in enumerate(verts):  # find the first bad one, to name it
+                _vector(vert, f"{w}.vertices[{k}]")
+            raise SceneError(f"{w}.vertices", "expected a list of [x, y, z]")
+    bad = np.nonzero(~np.isfinite(v).all(axis=1))[0]
+    if len(bad):
+        raise SceneError(f"{w}.vertices[{bad[0]}]", "expected finite numbers")
+    far = np.nonzero((np.abs(v) > COORD_LIMIT).any(axis=1))[0]
+    if len(far):
+        _in_range(v[far[0]], f"{w}.vertices[{far[0]}]")
+    return v
+
+
+def _parse_faces(faces: Any, nv: int, w: str) -> list:
+    """A mesh's faces: lists of at least 3 indices of its ``nv`` vertices."""
+    if not isinstance(faces, list):
+        raise SceneError(f"{w}.faces", "expected a list of lists of vertex indices")
+    for k, face in enumerate(faces):
+        fw = f"{w}.faces[{k}]"
+        if not isinstance(face, list) or len(face) < 3:
+            raise SceneError(fw, "a face needs a list of at least 3 vertex indices")
+        for idx in face:
+            if isinstance(idx, bool) or not isinstance(idx, int):
+                raise SceneError(fw, f"vertex index {json.dumps(idx)[:20]} is not an integer")
+            if idx < 0 or idx >= nv:
+                raise SceneError(fw, f"vertex index {idx} out of range (mesh has {nv} vertices)")
+    return list(faces)
+
+
+def _parse_face_materials(mesh: dict, n_faces: int, n_materials: int, w: str) -> list:
+    """The material index of each face: the mesh's ``material``, one for all or one per face."""
+    mat = mesh.get("material", 0)
+    if isinstance(mat, list):
+        if len(mat) != n_faces:
+            raise SceneError(f"{w}.material", f"has {len(mat)} entries for {n_faces} faces")
+        mats = [_integer(m, f"{w}.material[{k}]", lo=0) for k, m in enumerate(mat)]
+    else:
+        mats = [_integer(mat, f"{w}.material", lo=0)] * n_faces
+    for k, m in enumerate(mats):
+        if m >= n_materials:
+            place = f"{w}.material" + (f"[{k}]" if isinstance(mat, list) else "")
+            raise SceneError(place, f"material index {m} out of range (scene has {n_materials})")
+    return mats
 
 
 def _parse_lights(data: Any) -> list[Light]:
