@@ -31,7 +31,8 @@ def candidate_hits(rays: Rays, polygons, counters: CullingCounters):
     rb = max(1, BLOCK // P)
     for s in range(0, N, rb):
         block = rays.take(slice(s, min(N, s + rb)))
-        ri, pi, t, terr = cull(block, polygons, AllPairs(block, polygons), counters, mag)
+        pairs = AllPairs(block, polygons)  # lives until the next block's is made (AllPairs)
+        ri, pi, t, terr = cull(block, polygons, pairs, counters, mag)
         yield ri + s, pi, t, terr
 
 

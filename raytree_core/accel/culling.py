@@ -250,7 +250,14 @@ class PairLayout:
 
 class AllPairs(PairLayout):
     """Every ray of a block against every polygon (the brute force): arrays (rays, polygons),
-    tests a and b as matrix products, N . D and b = (C - O) . D = D . C - D . O."""
+    tests a and b as matrix products, N . D and b = (C - O) . D = D . C - D . O.
+
+    The block's working arrays (tests a and b's, and the pairs gathered for test c) are kept as
+    attributes, and brute_force.candidate_hits keeps the block until the next one is made. Freed
+    at the end of every block, they would leave the top of the heap free: glibc hands it back to
+    the system, and the next block faults the same memory in again (measured: Algorithm A 10 to
+    15% slower, for page faults alone).
+    """
 
     def __init__(self, rays: Rays, polygons):
         d, o = rays.direction, rays.origin
@@ -272,17 +279,22 @@ class AllPairs(PairLayout):
         rows = np.nonzero(skip >= 0)[0]
         return (rows, skip[rows]), len(rows)
 
+    def select(self, mask):
+        """The positions of the pairs kept: (ray, polygon) index arrays."""
+        self.kept = np.nonzero(mask)
+        return self.kept
+
     @staticmethod
     def pairs_of(at):
         """(ray, polygon) of the pairs at positions ``at``."""
         return at
 
-    @staticmethod
-    def sphere_terms(rays: Rays, polygons, at, ri, pi):
+    def sphere_terms(self, rays: Rays, polygons, at, ri, pi):
         """oc = C - O and b = oc . D per pair, for test c. The block's b (a difference of two
         products) rounds differently: test c takes the per-pair one."""
-        oc = polygons.center[pi] - rays.origin[ri]
-        return oc, np.einsum("ij,ij->i", oc, rays.direction[ri])
+        self.oc = polygons.center[pi] - rays.origin[ri]
+        self.b_pairs = np.einsum("ij,ij->i", self.oc, rays.direction[ri])
+        return self.oc, self.b_pairs
 
 
 class ListedPairs(PairLayout):
