@@ -19,7 +19,7 @@ for every ray.
 
 from __future__ import annotations
 
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -32,6 +32,7 @@ from .culling import CullingCounters
 MIN_POLYGONS = 64
 
 
+@runtime_checkable
 class Search(Protocol):
     """The protocol of every search; a search may also offer ``info() -> dict`` (the octree's
     size and build time, reported in the render's stats)."""

@@ -17,6 +17,7 @@ from raytree_core import load_scene, render
 from raytree_core.accel.brute_force import BruteForce
 from raytree_core.accel.culling import CullingCounters
 from raytree_core.accel.octree import MIN_POLYGONS, Octree, make_search, polygon_boxes
+from raytree_core.accel.search import Search
 from raytree_core.geometry.polygons import Polygons
 from raytree_core.geometry.rays import Rays
 
@@ -211,3 +212,20 @@ def test_08_the_octree_tests_fewer_pairs_than_the_brute_force():
     # the counters add up as the paper's chain of tests
     rejected = co.rejected_a + co.rejected_b + co.rejected_c + co.rejected_d
     assert rejected + co.passed == co.tested
+
+
+def test_09_both_searches_are_the_one_search_and_skip_the_polygon_a_ray_leaves():
+    polys = soup(300, seed=5)
+    n = len(polys)
+    # every ray leaves the centre of its polygon along the normal, as a reflected ray does
+    rays = Rays.make(polys.centroid, polys.normal, skip=np.arange(n))
+    for search in (BruteForce(polys), Octree(polys)):
+        assert isinstance(search, Search)
+        c = CullingCounters()
+        hit, t = search.intersect(rays, c)
+        assert (hit != np.arange(n)).all()
+        assert (t[hit >= 0] > 0).all()
+        assert c.rejected_a + c.rejected_b + c.rejected_c + c.rejected_d + c.passed == c.tested
+        if isinstance(search, BruteForce):
+            # every pair but a ray and the polygon it leaves: that one is not even tested
+            assert c.tested == n * n - n
