@@ -19,11 +19,11 @@ Why an octree, and this one:
   so a few numpy steps cover a ray's whole path); a ray leaves the batch as soon as it has a hit
   nearer than the entry of its next cell (``intersect``), or an opaque polygon on its segment
   (``transmittance``).
-* The paper's tests a to d run through the brute force's pipeline (culling.cull, the same error
-  bounds), pair by pair (culling.ListedPairs) on the polygons of the visited cells, so the
-  counters keep their meaning: ``tested`` counts the (ray, polygon) pairs the octree let
-  through (each pair once, even when the polygon sits in several cells the ray crosses), and
-  each test's rejections among them.
+* The paper's tests a to d run through the one culling pipeline (culling.cull, with the brute
+  force's error bounds), pair by pair (culling.ListedPairs) on the polygons of the visited
+  cells, so the counters keep their meaning: ``tested`` counts the (ray, polygon) pairs the
+  octree let through (each pair once, even when the polygon sits in several cells the ray
+  crosses), and each test's rejections among them.
 
 Exactness. The nearest hit is chosen among the candidates found with the same rule as the brute
 force (search.nearest_per_key: ties within the error bounds go to the lowest polygon index).
