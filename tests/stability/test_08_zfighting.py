@@ -3,7 +3,7 @@
 
 Two polygons in one plane, overlapping, of different colours. Their plane distances differ by
 rounding only; the core treats hits within their error bounds as a tie and gives the pixel to
-the polygon listed first (intersect.nearest_per_key). So the overlap must be one colour, the
+the polygon listed first (search.nearest_per_key). So the overlap must be one colour, the
 first polygon's, for primary and for reflected rays, at the origin and far from it.
 """
 
