@@ -5,7 +5,7 @@ or a dict, docs/scene-format.md), so every scene renders and tests without Blend
 """
 
 from .algorithms.render import ALGORITHMS, RenderResult, render
-from .errors import RenderCancelled, SceneError, WorkerError
+from .errors import RenderCancelled, ResourceError, SceneError, WorkerError
 from .geometry.scene import Scene, load_scene
 
 __version__ = "0.1.0"
@@ -13,6 +13,7 @@ __all__ = [
     "ALGORITHMS",
     "RenderCancelled",
     "RenderResult",
+    "ResourceError",
     "Scene",
     "SceneError",
     "WorkerError",

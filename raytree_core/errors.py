@@ -1,4 +1,6 @@
-"""Errors the core raises for bad input and for a cancelled render."""
+"""Errors the core raises for bad input, for a render that cannot fit or was cancelled, and the
+one way every message quotes what it echoes (``shown`` for a value, ``shown_path`` for a file's
+path, ``one_line`` for a whole line)."""
 
 from __future__ import annotations
 
@@ -60,6 +62,19 @@ def _sketch(value, budget: int, depth: int = 0) -> str:
     return type(value).__name__
 
 
+def shown_path(path, limit: int = LINE_LIMIT // 2) -> str:
+    """A file's path as a message shows it: printable (control characters escaped), at most
+    ``limit`` characters, shortened at the start (its end, the name, tells files apart)."""
+    if not isinstance(path, str):
+        path = os.fsdecode(path)
+    return _clip(_printable(path), limit, keep_end=True)
+
+
+def one_line(text, limit: int = LINE_LIMIT) -> str:
+    """A whole message as one printable line of at most ``limit`` characters."""
+    return _clip(_printable(str(text)), limit)
+
+
 def shown(value, limit: int = VALUE_LIMIT) -> str:
     """A value from the input as a SceneError message shows it: JSON-quoted, one line of
     printable ASCII, at most ``limit`` characters. Every message that echoes input uses it."""
@@ -85,10 +100,8 @@ class SceneError(ValueError):
 
     def __str__(self) -> str:
         source = self.source
-        if source is not None and not isinstance(source, str):
-            source = os.fsdecode(source)
         # The file's path gets at most half the line, the problem the rest.
-        parts = [_clip(_printable(source), LINE_LIMIT // 2, keep_end=True)] if source else []
+        parts = [shown_path(source)] if source else []
         if self.where:
             parts.append(_clip(_printable(self.where), 60))
         line = ": ".join([*parts, _printable(self.what)])
@@ -101,3 +114,8 @@ class RenderCancelled(Exception):
 
 class WorkerError(RuntimeError):
     """A worker process (parallel.py) died or failed while rendering a tile."""
+
+
+class ResourceError(RuntimeError):
+    """A render that cannot fit: the memory it needs (limits.estimate_memory) is over the limit.
+    Raised before anything large is allocated; ``str(error)`` is one line."""

@@ -90,7 +90,7 @@ def trace(ctx, rays: Rays, poly: np.ndarray, t: np.ndarray):
     for depth in range(1, scene.max_depth + 1):
         with stats.phase("intersections_colour_shadows"):
             hits = hit_points(scene, level)
-            level.colour, lit = model.local(hits, stats, ctx.search)
+            level.colour, lit = model.local(hits, stats, ctx.search, ctx.monitor)
             level.signature = _mix(_mix(level.poly, lit), level.kind)
         levels.append(level)
         if depth == scene.max_depth or not model.branches:

@@ -11,7 +11,7 @@ from ..accel.octree import MIN_POLYGONS, make_search
 from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
 from .context import RenderContext
-from .limits import check_workers
+from .limits import check_memory, check_workers
 from .stats import Monitor, RenderStats
 from .table import NAMES
 from .table import algorithm as algorithm_row
@@ -34,6 +34,7 @@ def render(
     cancel=None,
     workers: int = 1,
     octree_min_polygons: int = MIN_POLYGONS,
+    memory_limit="auto",
     **options,
 ):
     """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
@@ -42,7 +43,10 @@ def render(
     ``cancel()`` returns True the render stops with RenderCancelled. ``workers`` > 1 grows the
     ray trees on that many worker processes (parallel.py); the image is the same. C and D build
     no octree below ``octree_min_polygons`` polygons (the brute force is faster there);
-    ``stats["search"]`` says which search ran.
+    ``stats["search"]`` says which search ran. Before anything large is allocated, the memory
+    the render needs is estimated (limits.check_memory) and ResourceError raised when it is over
+    ``memory_limit`` (bytes, None for no limit; "auto": RAYTREE_MEMORY_LIMIT or the memory the
+    machine has available).
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
@@ -52,6 +56,8 @@ def render(
         isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1
     ):
         raise ValueError(f"mesh size must be a whole number >= 1, got {mesh!r}")
+    octree = spec.search == "octree" and len(scene.polygons) >= octree_min_polygons
+    check_memory(scene, workers, octree, memory_limit)
     monitor = Monitor(progress, cancel)
     stats = RenderStats(scene, algorithm)
     search = SEARCHES[spec.search](scene.polygons, octree_min_polygons)

@@ -19,6 +19,7 @@ from ..errors import RenderCancelled
 
 PHASES = ("shooting_rays", "intersections_colour_shadows", "reflected_transmitted_contribution")
 RAY_KINDS = ("primary", "reflected", "transmitted", "shadow")
+HEARTBEAT_SECONDS = 1.0  # a long step repeats the last progress report this often
 
 
 class RenderStats:
@@ -64,16 +65,37 @@ class RenderStats:
 
 
 class Monitor:
-    """Progress and cancel callbacks of a render, polled between chunks of work."""
+    """Progress and cancel callbacks of a render.
+
+    ``progress(fraction, phase)`` is reported between chunks of work; ``check()`` (and ``tick``
+    inside a loop, e.g. per light) polls cancel and, when the last report is more than
+    HEARTBEAT_SECONDS old, repeats it with what the loop is doing: a step that lasts long
+    (10,000 lights over one chunk, workers growing a tile) still shows that it is alive, and a
+    cancel is heard within one pass of the loop."""
 
     def __init__(self, progress=None, cancel=None):
         self._progress = progress
         self._cancel = cancel
+        self._last = (0.0, "starting")
+        self._shown = time.perf_counter()
 
     def check(self) -> None:
+        self.tick()
+
+    def tick(self, done: int = 0, total: int = 0, what: str = "") -> None:
+        """``check()`` from within a loop over ``total`` items (``done`` so far): the repeated
+        report names "what done of total"; cheap (a clock read) unless a report is due."""
         if self._cancel is not None and self._cancel():
             raise RenderCancelled("render cancelled")
+        if self._progress is not None and time.perf_counter() - self._shown >= HEARTBEAT_SECONDS:
+            fraction, phase = self._last
+            detail = f"{phase}, {what} {done} of {total}" if what else phase
+            self._shown = time.perf_counter()
+            self._progress(fraction, detail)
 
     def progress(self, fraction: float, phase: str) -> None:
         if self._progress is not None:
-            self._progress(min(1.0, max(0.0, float(fraction))), phase)
+            fraction = min(1.0, max(0.0, float(fraction)))
+            self._last = (fraction, phase)
+            self._shown = time.perf_counter()
+            self._progress(fraction, phase)

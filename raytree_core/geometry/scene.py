@@ -58,6 +58,9 @@ RADIANCE_LIMIT = 1e50
 # appears in Snell's law and Fresnel's equations (rays.refract, calibrated.fresnel_dielectric),
 # and numpy overflows or loses the refracted direction from ior 1e100 or 1e-154 on (measured).
 IOR_RANGE = (1e-3, 1e3)
+# min_distance: the paper's ks / D is at most GAIN_LIMIT / min_distance, which must be finite
+# (1e3 / 1e-300 = 1e303 < 1.8e308); what the tree sums from it is saturated (paper.py).
+MIN_DISTANCE_MIN = 1e-300
 # A scene file larger than this is refused before it is read (json would need ten times its
 # size in memory); RAYTREE_MAX_SCENE_BYTES overrides it.
 MAX_SCENE_BYTES = 1 << 30
@@ -568,7 +571,7 @@ def _build(data: Any, name: str) -> Scene:
         )
     # The guard of the paper's 1/D (raytree.py): by default a child's colour is divided by
     # max(D, 1 scene unit), so that the division attenuates and never amplifies.
-    min_distance = _number(data.get("min_distance", 1.0), "min_distance", lo=0, lo_open=True)
+    min_distance = _number(data.get("min_distance", 1.0), "min_distance", lo=MIN_DISTANCE_MIN)
     return Scene(
         camera=camera,
         polygons=polygons,

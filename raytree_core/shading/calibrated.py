@@ -95,8 +95,9 @@ def radiant_intensity(light, points: np.ndarray) -> np.ndarray:
     return np.maximum(cos_e, 0.0)[:, None] * (power / np.pi)
 
 
-def local_radiance(scene, hits, stats, search):
-    """Direct light reflected by the diffuse part of each hit, and the lights that reached it."""
+def local_radiance(scene, hits, stats, search, monitor=None):
+    """Direct light reflected by the diffuse part of each hit, and the lights that reached it;
+    ``monitor`` is ticked once per light (as in paper.local_colour)."""
     m = scene.materials
     mat = hits.material
     albedo = m.albedo[mat]
@@ -106,6 +107,8 @@ def local_radiance(scene, hits, stats, search):
     P, N = hits.point, hits.normal
     diffuse = np.any(albedo > 0, axis=1)
     for li, light in enumerate(scene.lights):
+        if monitor is not None:
+            monitor.tick(li, len(scene.lights), "light")
         to_light = light.position - P
         dist = np.linalg.norm(to_light, axis=1)
         L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
@@ -143,8 +146,8 @@ class CalibratedModel:
         # parent at once (the child leaves the batch).
         self.sees_background = bool(np.any(scene.background > 0))
 
-    def local(self, hits, stats, search):
-        return local_radiance(self.scene, hits, stats, search)
+    def local(self, hits, stats, search, monitor=None):
+        return local_radiance(self.scene, hits, stats, search, monitor)
 
     def children(self, hits, direction) -> Branches:
         """Reflected and transmitted children with their RGB weights: the mirror, and the glass

@@ -3,8 +3,9 @@ asks for colour, so that the tree is grown and combined once whatever the model.
 
 The tree hands a model the hits of one level (``Hits``) and asks, in this order:
 
-* ``local(hits, stats, search)``: the local colour of each hit and, per hit, a bit per light
-  that reached it (adaptive B compares them);
+* ``local(hits, stats, search, monitor)``: the local colour of each hit and, per hit, a bit
+  per light that reached it (adaptive B compares them); ``monitor.tick(...)`` (algorithms/
+  stats.Monitor) once per light, so that many lights still report progress and hear a cancel;
 * ``branches``: whether any material of the scene can spawn a child at all (if not, the tree
   stops at its roots);
 * ``children(hits, direction)``: which hits spawn a reflected and which a transmitted child,
@@ -59,7 +60,7 @@ class ShadingModel(Protocol):
     branches: bool
     sees_background: bool
 
-    def local(self, hits: Hits, stats, search) -> tuple[np.ndarray, np.ndarray]: ...
+    def local(self, hits: Hits, stats, search, monitor=None) -> tuple[np.ndarray, np.ndarray]: ...
 
     def children(self, hits: Hits, direction: np.ndarray) -> Branches: ...
 

@@ -38,6 +38,13 @@ import numpy as np
 from ..geometry.rays import Rays
 from .model import Branches
 
+# What one child adds is saturated here: with a tiny min_distance, a deep tree of nearly
+# touching mirrors multiplies the colour by ks / D at every level and would overflow float64
+# (and numpy would warn). Any colour this large is far beyond float32's range (3.4e38), so the
+# pixel is counted as non-finite either way; the ceiling keeps every sum of the tree (at most
+# two children and the local colour per node) and Algorithm B's blends finite.
+COLOUR_CEILING = 1e300
+
 
 def phong(color, kd, ks, shininess, n_dot_l, r_dot_v, light):
     """The paper's diffuse and specular terms for one light (ambient is added once, apart)."""
@@ -62,12 +69,14 @@ def light_through(hits, idx, L, dist, search, transmissivity, stats):
     return search.transmittance(shadow_rays, transmissivity, stats.culling)
 
 
-def local_colour(scene, hits, stats, search):
+def local_colour(scene, hits, stats, search, monitor=None):
     """Local colour of each hit and, per light, whether the light reached it (for adaptive B).
 
     ``hits`` has point, normal (facing the incoming ray), view (unit, towards the ray's origin),
     poly, material and point_error. Shadow rays are cast only toward lights whose beam holds the
     point and which face it, and only where the light can add something (kd or ks > 0).
+    ``monitor`` (stats.Monitor) is ticked once per light: a scene of many lights is a long loop,
+    which must still report progress and hear a cancel.
     """
     m = scene.materials
     mat = hits.material
@@ -78,6 +87,8 @@ def local_colour(scene, hits, stats, search):
     kt_poly = m.kt[scene.polygons.material]
     P, N, V = hits.point, hits.normal, hits.view
     for li, light in enumerate(scene.lights):
+        if monitor is not None:
+            monitor.tick(li, len(scene.lights), "light")
         to_light = light.position - P
         dist = np.linalg.norm(to_light, axis=1)
         L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
@@ -112,8 +123,8 @@ class PaperModel:
         self.scene = scene
         self.branches = scene.uses_reflection or scene.uses_transmission
 
-    def local(self, hits, stats, search):
-        return local_colour(self.scene, hits, stats, search)
+    def local(self, hits, stats, search, monitor=None):
+        return local_colour(self.scene, hits, stats, search, monitor)
 
     def children(self, hits, direction) -> Branches:
         """Reflected where ks > 0, weight ks; transmitted where kt > 0, weight kt, with eta
@@ -127,9 +138,13 @@ class PaperModel:
         return Branches(r_idx, ks[r_idx], t_idx, eta, kt[t_idx])
 
     def contribution(self, weight, distance, colour):
-        """ks * C / D or kt * C / D, with D = max(D, min_distance)."""
+        """ks * C / D or kt * C / D, with D = max(D, min_distance), at most COLOUR_CEILING.
+        weight / D is finite (the loader keeps min_distance >= 1e-300), so the product of two
+        finite non-negative numbers can overflow to inf but never become NaN."""
         D = np.maximum(distance, self.scene.min_distance)
-        return (weight / D)[:, None] * colour
+        with np.errstate(over="ignore"):
+            add = (weight / D)[:, None] * colour
+        return np.minimum(add, COLOUR_CEILING)
 
     def background(self, weight):
         return np.zeros((len(weight), 3))  # (never asked: sees_background is False)

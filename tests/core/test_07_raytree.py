@@ -128,7 +128,7 @@ class Flat:
     def __init__(self, scene):
         self.scene = scene
 
-    def local(self, hits, stats, search):
+    def local(self, hits, stats, search, monitor=None):
         colour = np.repeat((hits.poly + 1.0)[:, None], 3, axis=1)
         return colour, np.zeros(len(hits.poly), dtype=np.int64)
 
