@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import copy
 
+import numpy as np
+
 from raytree_core.analysis.scenes import camera_json, material_json, scene_json
 
 
@@ -57,3 +59,17 @@ def point_light(position, intensity=1.0, color=(1, 1, 1)):
         "color": list(color),
         "intensity": intensity,
     }
+
+
+def facet_jumps(image, ids):
+    """How far the colour step between horizontal neighbours on different faces departs from
+    the steps just before and after it (within one face each): a jump in the colour shows, a
+    smooth field's steady slope does not."""
+    lum = image.max(axis=-1).astype(np.float64)
+    step = lum[:, 1:] - lum[:, :-1]  # step[x]: from pixel x to x + 1
+    a, b = ids[:, 1:-2], ids[:, 2:-1]  # the pair (x + 1, x + 2) for x from 0
+    same_before = ids[:, :-3] == a
+    same_after = ids[:, 3:] == b
+    across = (a >= 0) & (b >= 0) & (a != b) & same_before & same_after
+    slope = 0.5 * (step[:, :-2] + step[:, 2:])
+    return np.abs(step[:, 1:-1] - slope)[across]

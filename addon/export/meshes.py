@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..mapping import face_lists, matrix4, to_world
+from . import normals as corner
 
 # Types whose evaluated objects can give a mesh through to_mesh(): curves, text and surfaces are
 # rendered by Blender as their tessellated mesh, so RayTree does the same.
@@ -17,7 +18,8 @@ GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
 
 def _mesh_arrays(obj):
     """(vertices float64 (n, 3) in object space, corner vertex indices, starts, totals,
-    material index per face) of an evaluated object, via to_mesh() and foreach_get."""
+    material index per face, corner normals of smooth faces) of an evaluated object, via
+    to_mesh() and foreach_get."""
     mesh = obj.to_mesh()
     try:
         if mesh is None:
@@ -33,7 +35,8 @@ def _mesh_arrays(obj):
         mesh.polygons.foreach_get("loop_start", starts)
         mesh.polygons.foreach_get("loop_total", totals)
         mesh.polygons.foreach_get("material_index", mats)
-        return co.reshape(-1, 3).astype(np.float64), corners, starts, totals, mats
+        normals = corner.corner_normals(mesh)
+        return co.reshape(-1, 3).astype(np.float64), corners, starts, totals, mats, normals
     finally:
         obj.to_mesh_clear()
 
@@ -56,10 +59,10 @@ def _object_mesh(obj, materials):
     arrays = _mesh_arrays(obj)
     if arrays is None or len(arrays[2]) == 0:
         return None
-    co, corners, starts, totals, mats = arrays
+    co, corners, starts, totals, mats, normals = arrays
     table = materials.slot_table(obj)
     per_face = table[np.clip(mats, 0, len(table) - 1)]
-    return co, face_lists(corners, starts, totals), per_face
+    return co, face_lists(corners, starts, totals), per_face, normals
 
 
 class MeshReader:
@@ -100,7 +103,7 @@ class MeshReader:
             self._cache[key] = _object_mesh(obj, self.materials)
         if self._cache[key] is None:
             return
-        co, faces, per_face = self._cache[key]
+        co, faces, per_face, normals = self._cache[key]
         world = to_world(co, matrix)
         if len(world):
             self.lo = np.minimum(self.lo, world.min(axis=0))
@@ -112,5 +115,6 @@ class MeshReader:
                 "vertices": world.tolist(),
                 "faces": faces,
                 "material": int(per_face[0]) if uniform else per_face.tolist(),
+                **corner.mesh_keys(normals, matrix),
             }
         )

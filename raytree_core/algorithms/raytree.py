@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.normals import shading_normals
 from ..geometry.rays import EPS, Rays, reflect, refract
 from ..shading.model import Hits
 
@@ -52,6 +53,8 @@ def hit_points(scene, level: Level) -> Hits:
     err = 16 * EPS * (np.abs(rays.origin).max(axis=1) + np.abs(level.t)) + rays.origin_error
     n = scene.polygons.normal[level.poly]
     facing = np.where((np.einsum("ij,ij->i", n, d) > 0)[:, None], -n, n)
+    if scene.smooth:  # the corner normals interpolated across the polygon (geometry/normals.py)
+        facing = shading_normals(scene.polygons, level.poly, point, d, facing)
     return Hits(
         point=point,
         normal=facing,

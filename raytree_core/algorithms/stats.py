@@ -28,6 +28,7 @@ class RenderStats:
         self.polygons = len(scene.polygons)
         self.lights = len(scene.lights)
         self.degenerate = scene.polygons.n_degenerate
+        self.split = scene.polygons.n_split
         self.rays = dict.fromkeys(RAY_KINDS, 0)
         self.culling = CullingCounters()
         self.seconds = dict.fromkeys(PHASES, 0.0)
@@ -55,6 +56,7 @@ class RenderStats:
             "image": dict(self.image),
             "polygons": self.polygons,
             "degenerate_faces_skipped": self.degenerate,
+            "non_planar_faces_split": self.split,
             "lights": self.lights,
             "rays": rays,
             "culling": self.culling.as_dict(),

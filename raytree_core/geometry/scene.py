@@ -26,6 +26,7 @@ FORMAT = "raytree-scene"
 VERSION = 1
 SHADING_MODELS = ("paper", "calibrated")
 VISIBILITY_RULES = ("nearest", "paper")
+NORMAL_RULES = ("smooth", "flat")  # shading normals: interpolated corner normals, or the plane's
 REFERENCE_POWER_W = 1000.0  # calibrated mode: a lamp of intensity 1.0 without power_w
 MAX_TREE_DEPTH = 64  # a deeper tree is certainly a typo, and its cost is exponential
 # Positions are kept within +-1e150 and the camera's look-at at least 1e-150 from its eye: the
@@ -99,8 +100,14 @@ class Scene:
     shading: str = "paper"
     visibility: str = "nearest"
     min_distance: float = 1.0  # guard of the 1/D combination (see raytree.py)
+    normals: str = "smooth"  # "flat": the plane's normal even where corner normals are given
     source: str = "<dict>"
     warnings: list[str] = field(default_factory=list)
+
+    @property
+    def smooth(self) -> bool:
+        """Whether some polygon is shaded with interpolated corner normals (normals.py)."""
+        return self.polygons.smooth is not None and bool(self.polygons.smooth.any())
 
     @property
     def uses_reflection(self) -> bool:
@@ -202,7 +209,7 @@ def _text(value: Any, where: str) -> str:
     return value
 
 
-def _check_coordinates(meshes: Any) -> None:
+def _check_coordinates(meshes: Any, place: str | None = None) -> None:
     """Vertex coordinates must be JSON numbers. _parse_meshes converts a mesh's vertices in one
     numpy call, which would also take "5" and true; this looks at their types first."""
     if not isinstance(meshes, list):
@@ -221,7 +228,7 @@ def _check_coordinates(meshes: Any) -> None:
             pass
         for k, v in enumerate(verts):  # the first bad one, to name it
             if isinstance(v, (list, tuple)):
-                _vector(v, f"meshes[{i}].vertices[{k}]", n=len(v))
+                _vector(v, f"{place or f'meshes[{i}].vertices'}[{k}]", n=len(v))
 
 
 # ---------------------------------------------------------------- the parts of a scene
@@ -325,11 +332,12 @@ def _calibrated_material(m: dict, w: str, paper: tuple):
     return albedo, mirror, glass, transparent
 
 
-def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[list], list]:
-    """Returns, per mesh, its vertices, its faces (lists of indices) and material per face."""
+def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[list], list, tuple]:
+    """Returns, per mesh, its vertices, its faces (lists of indices), material per face, and
+    (corner normals or None, smooth flag per face) of every mesh."""
     if not isinstance(data, list):
         raise SceneError("meshes", "expected a list")
-    all_vertices, all_faces, all_materials = [], [], []
+    all_vertices, all_faces, all_materials, normals, smooth = [], [], [], [], []
     for i, mesh in enumerate(data):
         w = f"meshes[{i}]"
         if not isinstance(mesh, dict):
@@ -339,7 +347,46 @@ def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[l
         all_vertices.append(v)
         all_faces.append(faces)
         all_materials.append(_parse_face_materials(mesh, len(faces), n_materials, w))
-    return all_vertices, all_faces, all_materials
+        normals.append(_parse_corner_normals(mesh, faces, w))
+        smooth.append(_parse_smooth(mesh, len(faces), normals[-1] is not None, w))
+    return all_vertices, all_faces, all_materials, (normals, smooth)
+
+
+def _parse_corner_normals(mesh: dict, faces: list, w: str) -> np.ndarray | None:
+    """A mesh's optional ``corner_normals``: one non-zero direction per face corner, in the
+    faces' order, returned as unit vectors; None without the key."""
+    if "corner_normals" not in mesh:
+        return None
+    place = f"{w}.corner_normals"
+    given = mesh["corner_normals"]
+    corners = sum(len(f) for f in faces)
+    if not isinstance(given, list) or len(given) != corners:
+        size = len(given) if isinstance(given, list) else shown(given)
+        raise SceneError(place, f"expected {corners} normals (one per face corner), got {size}")
+    _check_coordinates([{"vertices": given}], place)
+    n = _parse_vertices(given, place)
+    length = np.linalg.norm(n, axis=1)
+    # Blender's normals are unit vectors; one of extreme length is scaled exactly first.
+    odd = np.nonzero(~((length > 1 / COORD_LIMIT) & (length < COORD_LIMIT)))[0]
+    for k in odd:
+        n[k] = _direction(n[k])
+        if not np.linalg.norm(n[k]) > 0:
+            raise SceneError(f"{place}[{k}]", "direction has zero length")
+    return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+def _parse_smooth(mesh: dict, n_faces: int, has_normals: bool, w: str) -> np.ndarray:
+    """Which faces are shaded with their corner normals: ``smooth``, true/false for all or one
+    per face; default true where the mesh has corner normals."""
+    flag = mesh.get("smooth", has_normals)
+    flags = flag if isinstance(flag, list) else [flag] * n_faces
+    if len(flags) != n_faces:
+        raise SceneError(f"{w}.smooth", f"has {len(flags)} entries for {n_faces} faces")
+    for k, f in enumerate(flags):
+        if not isinstance(f, bool):
+            where = f"{w}.smooth" + (f"[{k}]" if isinstance(flag, list) else "")
+            raise SceneError(where, f"expected true or false, got {shown(f)}")
+    return np.array(flags, dtype=bool) & has_normals
 
 
 def _parse_vertices(verts: Any, w: str) -> np.ndarray:
@@ -536,6 +583,14 @@ def _reject_constant(token: str):
     raise SceneError("", f"{token} is not a finite number (NaN and Infinity are not allowed)")
 
 
+def _choice(data: dict, key: str, options: tuple, noun: str) -> str:
+    """One of the named ``options`` (the first is the default) of a top-level key."""
+    value = _text(data.get(key, options[0]), key)
+    if value not in options:
+        raise SceneError(key, f"unknown {noun} {shown(value)} ({', '.join(options)})")
+    return value
+
+
 def _build(data: Any, name: str) -> Scene:
     if not isinstance(data, dict):
         raise SceneError("(top level)", "expected a JSON object")
@@ -550,7 +605,8 @@ def _build(data: Any, name: str) -> Scene:
     camera = _parse_camera(_need(data, "camera", "(top level)"))
     materials = _parse_materials(data.get("materials"))
     _check_coordinates(data["meshes"] if "meshes" in data else None)
-    verts, faces, mats = _parse_meshes(_need(data, "meshes", "(top level)"), len(materials))
+    meshes = _parse_meshes(_need(data, "meshes", "(top level)"), len(materials))
+    verts, faces, mats, (corner_normals, smooth) = meshes
     lights = _parse_lights(data.get("lights"))
     background = _vector(data.get("background", [0, 0, 0]), "background", lo=0, hi=RADIANCE_LIMIT)
     ambient = _vector(data.get("ambient", [0, 0, 0]), "ambient", lo=0, hi=RADIANCE_LIMIT)
@@ -559,15 +615,12 @@ def _build(data: Any, name: str) -> Scene:
         raise SceneError(
             "max_depth", f"{shown(max_depth)} is out of range (at most {MAX_TREE_DEPTH})"
         )
-    shading = _text(data.get("shading", "paper"), "shading")
-    if shading not in SHADING_MODELS:
-        raise SceneError("shading", f"unknown model {shown(shading)} ({', '.join(SHADING_MODELS)})")
-    visibility = _text(data.get("visibility", "nearest"), "visibility")
-    if visibility not in VISIBILITY_RULES:
-        raise SceneError(
-            "visibility", f"unknown rule {shown(visibility)} ({', '.join(VISIBILITY_RULES)})"
-        )
-    polygons = Polygons.from_meshes(verts, faces, mats)
+    shading = _choice(data, "shading", SHADING_MODELS, "model")
+    visibility = _choice(data, "visibility", VISIBILITY_RULES, "rule")
+    normals = _choice(data, "normals", NORMAL_RULES, "rule")
+    if normals == "flat":  # the paper's look: each polygon's own plane normal
+        corner_normals = None
+    polygons = Polygons.from_meshes(verts, faces, mats, corner_normals, smooth)
     warnings = []
     if polygons.n_degenerate:
         warnings.append(
@@ -588,6 +641,7 @@ def _build(data: Any, name: str) -> Scene:
         shading=shading,
         visibility=visibility,
         min_distance=float(min_distance),
+        normals=normals,
         source=name,
         warnings=warnings,
     )

@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.normals import light_cosine
 from .model import Branches
 from .paper import light_through
 
@@ -103,13 +104,13 @@ def local_radiance(scene, hits, stats, search):
     C = albedo * scene.ambient
     lit_bits = np.zeros(len(mat), dtype=np.int64)
     shadow_t = m.transparent[scene.polygons.material]
-    P, N = hits.point, hits.normal
+    P = hits.point
     diffuse = np.any(albedo > 0, axis=1)
     for li, light in enumerate(scene.lights):
         to_light = light.position - P
         dist = np.linalg.norm(to_light, axis=1)
         L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
-        n_dot_l = np.einsum("ij,ij->i", N, L)
+        n_dot_l = light_cosine(scene, hits, L)
         idx = np.nonzero((n_dot_l > 0) & (dist > 0) & diffuse)[0]
         if len(idx) == 0:
             continue

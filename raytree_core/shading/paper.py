@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..geometry.normals import light_cosine
 from ..geometry.rays import Rays
 from .model import Branches
 
@@ -81,7 +82,7 @@ def local_colour(scene, hits, stats, search):
         to_light = light.position - P
         dist = np.linalg.norm(to_light, axis=1)
         L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
-        n_dot_l = np.einsum("ij,ij->i", N, L)
+        n_dot_l = light_cosine(scene, hits, L)
         reach = (n_dot_l > 0) & (dist > 0) & ((kd > 0) | (ks > 0))
         idx = np.nonzero(reach)[0]
         if light.has_beam and len(idx):

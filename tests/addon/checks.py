@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import sys
 
 import bpy
 import numpy as np
@@ -21,6 +22,8 @@ from addon import engine, export, rendering
 from addon.core import core
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+if os.path.join(REPO, "tests") not in sys.path:
+    sys.path.append(os.path.join(REPO, "tests"))  # scenekit: the bpy-free scene helpers
 W, H = 48, 36  # small renders keep both lanes fast
 
 
@@ -800,6 +803,61 @@ def check_blend_samples_open_and_match_their_json():
             saved = json.load(fh)
         assert _close(data, saved), f"{name}: this Blender exports differently from the JSON"
         core.load_scene(saved)
+
+
+def _blender_corner_normals(obj):
+    """Blender's own corner normals of an object's evaluated mesh, corner by corner in world
+    space (mathutils; the exporter reads them with foreach_get and numpy)."""
+    mesh = obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh()
+    try:
+        if hasattr(mesh, "corner_normals"):  # Blender 4.1+
+            local = [c.vector.copy() for c in mesh.corner_normals]
+        else:
+            mesh.calc_normals_split()
+            local = [loop.normal.copy() for loop in mesh.loops]
+    finally:
+        obj.evaluated_get(bpy.context.evaluated_depsgraph_get()).to_mesh_clear()
+    to_world = obj.matrix_world.to_3x3().inverted_safe().transposed()
+    return np.array([list((to_world @ n).normalized()) for n in local])
+
+
+def check_smooth_sphere_exports_blenders_corner_normals_and_renders_smoothly():
+    import bmesh
+    import scenekit
+
+    me = bpy.data.meshes.new("sphere")
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(
+        bm,
+        u_segments=16,
+        v_segments=8,
+        **{"radius" if bpy.app.version >= (3, 0, 0) else "diameter": 1.0},
+    )
+    bm.to_mesh(me)
+    bm.free()
+    obj = bpy.data.objects.new("sphere", me)
+    obj.location, obj.rotation_euler, obj.scale = (0.2, 0.1, 1.0), (0.3, 0.2, 0.4), (1, 1.2, 1)
+    bpy.context.scene.collection.objects.link(obj)
+    add_camera(location=(0.2, -4.5, 1.5), target=(0.2, 0.1, 1.0))
+    add_light("POINT", "Lamp", location=(3, -4, 4), energy=1000.0)
+    flat = exported()
+    assert "corner_normals" not in flat["meshes"][0]  # Blender shades it flat: so does RayTree
+    me.polygons.foreach_set("use_smooth", [True] * len(me.polygons))
+    me.update()
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 64
+    scene.render.resolution_percentage = 100
+    data = exported()
+    mesh = data["meshes"][0]
+    assert "smooth" not in mesh and len(mesh["corner_normals"]) == len(me.loops)
+    np.testing.assert_allclose(mesh["corner_normals"], _blender_corner_normals(obj), atol=1e-6)
+    smooth = core.render(core.load_scene(data), "A")
+    data["normals"] = "flat"
+    faceted = core.render(core.load_scene(data), "A")
+    jumps_flat = scenekit.facet_jumps(faceted.image, faceted.polygon_ids)
+    jumps = scenekit.facet_jumps(smooth.image, smooth.polygon_ids)
+    assert len(jumps_flat) > 20
+    assert np.median(jumps) < 0.1 * np.median(jumps_flat), (np.median(jumps), np.median(jumps_flat))
 
 
 def _close(a, b, tol=1e-5):
