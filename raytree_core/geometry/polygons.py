@@ -85,7 +85,7 @@ class Polygons:
         all_v = np.concatenate(mesh_vertices) if mesh_vertices else np.zeros((0, 3))
         verts = all_v.reshape(-1, 3)[flat] if len(flat) else np.zeros((0, 3))
         face_id = np.arange(len(count), dtype=np.int64)
-        normals, smooth_face = _corner_data(corner_normals, smooth, count)
+        normals, smooth_face = _corner_data(corner_normals, smooth, mesh_faces, count)
         keep, normal, centroid = _planes(verts, count)
         degenerate = np.nonzero(~keep)[0]
         # Keep only the good faces; their face ids stay those of the input.
@@ -147,15 +147,18 @@ def _flatten(mesh_vertices, mesh_faces, mesh_materials):
     return count, np.array(flat, dtype=np.int64), np.array(mats, dtype=np.int64)
 
 
-def _corner_data(corner_normals, smooth, count):
+def _corner_data(corner_normals, smooth, mesh_faces, count):
     """All meshes' corner normals in one (corners, 3) array and the smooth flag of every input
-    face, or (None, None) when no mesh has corner normals (every polygon flat)."""
+    face, or (None, None) when no mesh has corner normals (every polygon flat). A mesh without
+    them gets zeros, never read: its faces are flat."""
     if corner_normals is None or all(c is None for c in corner_normals):
         return None, None
     normals = np.concatenate(
         [
-            np.zeros((0, 3)) if c is None else np.asarray(c, dtype=np.float64).reshape(-1, 3)
-            for c in corner_normals
+            np.zeros((sum(map(len, faces)), 3))
+            if c is None
+            else np.asarray(c, dtype=np.float64).reshape(-1, 3)
+            for c, faces in zip(corner_normals, mesh_faces, strict=True)
         ]
     )
     flags = np.concatenate([np.asarray(f, dtype=bool) for f in smooth]) if smooth else None

@@ -358,3 +358,20 @@ def test_14_flat_faces_of_a_smooth_mesh_keep_the_plane_normal():
     np.testing.assert_array_equal(mixed.image[odd], flat.image[odd])
     with pytest.raises(SceneError, match="normals"):
         load_scene(sphere_scene(normals="gouraud"))
+
+
+def test_15_a_mesh_without_corner_normals_stays_flat_beside_a_smooth_one():
+    floor = {
+        "name": "floor",
+        "vertices": [[-4, -4, -1], [4, -4, -1], [4, 4, -1], [-4, 4, -1]],
+        "faces": [[0, 1, 2, 3]],
+        "material": 1,  # diffuse: it mirrors nothing of the sphere
+    }
+    both, flat = sphere_scene(), sphere_scene(normals="flat")
+    for data in (both, flat):
+        data["meshes"].append(floor)
+        data["materials"].append(material(ka=0.1, kd=0.9))
+    a, b = render(both, algorithm="A"), render(flat, algorithm="A")
+    on_floor = a.polygon_ids == len(both["meshes"][0]["faces"])
+    assert on_floor.sum() > 100
+    np.testing.assert_array_equal(a.image[on_floor], b.image[on_floor])
