@@ -89,9 +89,9 @@ class Polygons:
         keep, normal, centroid = _planes(verts, count)
         degenerate = np.nonzero(~keep)[0]
         # Keep only the good faces; their face ids stay those of the input.
-        count, verts, normals, per_face = _select(keep, count, verts, normals, material, face_id)
-        material, face_id = per_face
-        normal, centroid = normal[keep], centroid[keep]
+        per_polygon = (material, face_id, normal, centroid)
+        count, verts, normals, per_polygon = _select(keep, count, verts, normals, per_polygon)
+        material, face_id, normal, centroid = per_polygon
         bent = _non_planar(verts, count, normal, centroid)
         n_split = int(np.count_nonzero(bent))
         if n_split:
@@ -101,11 +101,9 @@ class Polygons:
             material, face_id = material[source], face_id[source]
             keep, normal, centroid = _planes(verts, count)
             # A sliver triangle of zero area covers nothing: dropped without a word.
-            count, verts, normals, per_face = _select(
-                keep, count, verts, normals, material, face_id
-            )
-            material, face_id = per_face
-            normal, centroid = normal[keep], centroid[keep]
+            per_polygon = (material, face_id, normal, centroid)
+            count, verts, normals, per_polygon = _select(keep, count, verts, normals, per_polygon)
+            material, face_id, normal, centroid = per_polygon
         offsets = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
         radius, magnitude = _spheres(verts, count, offsets, centroid)
         extent = float(np.linalg.norm(verts.max(axis=0) - verts.min(axis=0))) if len(verts) else 0.0
@@ -167,13 +165,13 @@ def _corner_data(corner_normals, smooth, mesh_faces, count):
     return normals, flags
 
 
-def _select(keep, count, verts, normals, material, face_id):
-    """The kept polygons' counts, vertices and corner normals, and their (material, face id)."""
+def _select(keep, count, verts, normals, per_polygon):
+    """The kept polygons' counts, vertices, corner normals and ``per_polygon`` arrays."""
     if keep.all():
-        return count, verts, normals, (material, face_id)
+        return count, verts, normals, per_polygon
     vmask = np.repeat(keep, count)
     normals = None if normals is None else normals[vmask]
-    return count[keep], verts[vmask], normals, (material[keep], face_id[keep])
+    return count[keep], verts[vmask], normals, tuple(a[keep] for a in per_polygon)
 
 
 def _spheres(verts, count, offsets, centroid):
