@@ -1,6 +1,6 @@
 """Speed and scale of RayTree's core, measured on this machine in one run.
 
-    .venv/bin/python scripts/benchmark.py [--quick] [--out DIR]
+    .venv/bin/python scripts/benchmark.py [--quick] [--out DIR] [--python OTHER_PYTHON]
 
 Writes DIR/benchmark.json, DIR/benchmark.md (the tables) and DIR/scaling.png (time per ray
 against the polygon count, log-log). Sections:
@@ -17,7 +17,12 @@ against the polygon count, log-log). Sections:
 * inner loop: ray-polygon pair tests per second (brute force and octree) against a numpy
   roofline measured here: a vectorized multiply-add over arrays of as many elements;
 * workers: the same render with 1 and 2 worker processes;
-* memory: peak resident memory of a 1920x1080 render of 1,000 polygons, in a fresh process.
+* memory: peak resident memory of a 1920x1080 render of 1,000 polygons, in a fresh process;
+* dense meshes: C on the 18-polygon Cornell box and on scanned-like meshes of 70,000 and
+  1,000,000 triangles at 640x480, each in a fresh process (time, peak memory), and also in
+  every ``--python`` interpreter, alternately (e.g. a venv with numpy 2:
+  ``python3.11 -m venv /tmp/np2 && /tmp/np2/bin/pip install numpy``, then
+  ``--python /tmp/np2/bin/python``).
 
 Timings are of ``render()`` on a loaded scene (the JSON parse is not counted; C's tree build is).
 ``--quick`` shrinks every image (and so the run, to under about two minutes); its figures are
@@ -83,10 +88,21 @@ def main(argv=None) -> int:
     ap = OneLineParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="small images: a check in ~2 minutes")
     ap.add_argument("--out", default=".", help="folder for benchmark.json/.md and scaling.png")
+    ap.add_argument(
+        "--python",
+        action="append",
+        default=[],
+        help="another interpreter (e.g. with numpy 2) for the dense-mesh renders; repeatable",
+    )
     args = ap.parse_args(argv)
     if not os.path.isdir(args.out):
         return error("benchmark", f"--out {args.out}: not a folder")
-    res = benchmark.run(args.quick, os.path.join(ROOT, "blend_samples"), logger("benchmark"))
+    for p in args.python:
+        if not (os.path.isfile(p) and os.access(p, os.X_OK)):
+            return error("benchmark", f"--python {p}: not an executable file")
+    res = benchmark.run(
+        args.quick, os.path.join(ROOT, "blend_samples"), logger("benchmark"), args.python
+    )
     problem = plot(res["scaling"], os.path.join(args.out, "scaling.png"))
     if problem:
         res["plot"] = problem

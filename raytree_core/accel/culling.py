@@ -265,6 +265,22 @@ class AllPairs(PairLayout):
         self.b = d @ polygons.center.T - np.einsum("ij,ij->i", d, o)[:, None]
         self.size = self.nd.size
 
+    def sphere_prefilter(self, rays: Rays, polygons, keep):
+        """Test c over the whole block, before any pair is gathered: |C - O|^2 as
+        |C|^2 - 2 C.O + |O|^2 (a matrix product) and b from the block. Both differ from the
+        per-pair values test c takes by rounding: by about 30 eps * (|C| + |O|)^2 at most (the
+        products' magnitudes: the cancellation of a polygon near a ray far from the origin is
+        in there), and the bound allowed is 64 eps * (|C| + |O|)^2 and 4 eps * r^2 on top of
+        the per-pair test's own (unit directions). So it
+        drops only pairs the per-pair test c drops too; test c proper then runs on the few
+        pairs left, and the counters are those of test c alone."""
+        o, c = rays.origin, polygons.center
+        c_norm, o_norm = np.linalg.norm(c, axis=1), np.linalg.norm(o, axis=1)
+        oc2 = (c_norm * c_norm)[None, :] - 2 * (o @ c.T) + (o_norm * o_norm)[:, None]
+        m = o_norm[:, None] + c_norm[None, :]
+        r = polygons.radius[None, :]
+        return keep & (oc2 - self.b * self.b <= r * r * (1 + 4 * EPS) + 64 * EPS * m * m)
+
     @staticmethod
     def per_ray(v):
         return v[:, None]
@@ -288,6 +304,14 @@ class AllPairs(PairLayout):
     def pairs_of(at):
         """(ray, polygon) of the pairs at positions ``at``."""
         return at
+
+    @staticmethod
+    def nd_of(rays: Rays, polygons, at, ri, pi):
+        """N . D of the pairs (ri, pi), for t: per pair, in ListedPairs' arithmetic. The
+        block's (a matrix product) may round differently in the last bit, and t, the hit point
+        and every ray after it with it: the brute force and the octree would then differ by a
+        shadow ray grazing an edge. Test a takes the block's (only its sign matters there)."""
+        return np.einsum("ij,ij->i", rays.direction[ri], polygons.normal[pi])
 
     def sphere_terms(self, rays: Rays, polygons, at, ri, pi):
         """oc = C - O and b = oc . D per pair, for test c. The block's b (a difference of two
@@ -315,6 +339,11 @@ class ListedPairs(PairLayout):
     def per_polygon(self, v):
         return v[self.pi]
 
+    @staticmethod
+    def sphere_prefilter(rays: Rays, polygons, keep):
+        """Nothing to gain before test c: the pairs are listed, not a block."""
+        return keep
+
     def skipped(self, skip):
         """Where the pairs of a ray and the polygon it leaves are, and how many."""
         at = skip[self.ri] == self.pi
@@ -323,6 +352,10 @@ class ListedPairs(PairLayout):
     def pairs_of(self, at):
         """(ray, polygon) of the pairs at positions ``at``."""
         return self.ri[at], self.pi[at]
+
+    def nd_of(self, rays: Rays, polygons, at, ri, pi):
+        """N . D of the pairs at ``at``, for t."""
+        return self.nd[at]
 
     def sphere_terms(self, rays: Rays, polygons, at, ri, pi):
         """oc and b of the pairs at ``at``, for test c."""
@@ -350,19 +383,21 @@ def cull(rays: Rays, polygons, pairs, counters: CullingCounters, mag: np.ndarray
     radius, tmax = pairs.per_polygon(polygons.radius), pairs.per_ray(rays.tmax)
     keep = pass_a & test_b_in_front(pairs.b, radius, tmax, err_b)
     counters.rejected_b += int(np.count_nonzero(pass_a)) - int(np.count_nonzero(keep))
-    # c. per pair from here on
-    at = pairs.select(keep)
+    # c. per pair from here on (after the block's conservative prefilter, if the layout has one)
+    n_keep = int(np.count_nonzero(keep))
+    at = pairs.select(pairs.sphere_prefilter(rays, polygons, keep))
     ri, pi = pairs.pairs_of(at)
     oc, b = pairs.sphere_terms(rays, polygons, at, ri, pi)
     ok = test_c_sphere(oc, b, polygons.radius[pi])
-    counters.rejected_c += int(len(ok) - np.count_nonzero(ok))
+    counters.rejected_c += n_keep - int(np.count_nonzero(ok))
     at = tuple(a[ok] for a in at)
     ri, pi = pairs.pairs_of(at)
     oc = oc[ok]
     # d. on the plane (the sphere's centre is the centroid, the plane's reference point), on
     # the ray, inside the polygon
+    nd = pairs.nd_of(rays, polygons, at, ri, pi)
     t, terr = plane_distance(
-        polygons.normal[pi], oc, pairs.nd[at], mag[pi], o_norm[ri], rays.origin_error[ri]
+        polygons.normal[pi], oc, nd, mag[pi], o_norm[ri], rays.origin_error[ri]
     )
     on_ray = (t > terr) & (t < rays.tmax[ri] - terr)
     ri, pi, t, terr = ri[on_ray], pi[on_ray], t[on_ray], terr[on_ray]

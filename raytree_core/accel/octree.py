@@ -54,11 +54,17 @@ LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting help
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most
 RAYS_PER_CHUNK = 1 << 14  # bounds the (ray, cell) and (ray, polygon) arrays of one batch
 TIE_MARGIN = 1e-7  # relative to the scene's size: how far past its best hit a ray looks on
-MAX_CELLS_PER_ROUND = 32
+FIRST_STRETCH = 1 / 64  # of the scene's size: the first round's stretch of every ray
+STRETCH_GROWTH = 2  # each round's stretch is this many times longer than the previous one
+PAIRS_PER_TEST = 1 << 18  # (ray, polygon) pairs given to the culling tests at once
 
 
 # (8, 3): octant bit k set = upper half on axis k (octant = x + 2 y + 4 z)
 _BITS = np.stack([(np.arange(8) >> k) & 1 for k in range(3)], axis=1).astype(bool)
+# (64, 8): for a box that reaches the lower half of axis k (bit 2k of the row) and the upper
+# half (bit 2k + 1), the octants it touches: one lookup instead of eight three-axis tests
+_CODES = np.arange(64)[:, None, None] >> (2 * np.arange(3) + _BITS)  # (64, 8, 3)
+_OCTANTS = (_CODES & 1).astype(bool).all(axis=2)
 
 
 def polygon_boxes(polygons):
@@ -93,6 +99,12 @@ class Octree:
         self.leaf_polys = np.concatenate(tree.leaf_polys)
         # A node is worth visiting when some polygon is below it.
         self.nonempty = _propagate_nonempty(self.first_child, self.leaf_count > 0, self.depth)
+        # per inner node: which of its eight children are worth visiting; per node, the
+        # planes of its cell (low side, middle, high side) per axis, (3, 3)
+        inner = self.first_child >= 0
+        self.child_nonempty = np.zeros((len(self.lo), 8), dtype=bool)
+        self.child_nonempty[inner] = self.nonempty[self.first_child[inner, None] + np.arange(8)]
+        self.planes = np.stack([self.lo, self.mid, self.hi], axis=2)
         self.build_seconds = time.perf_counter() - t0
         self._mag = error_magnitude(polygons)  # the culling pipeline's, as the brute force's
 
@@ -108,19 +120,43 @@ class Octree:
 
     # ------------------------------------------------------------------ traversal
 
-    def crossed_cells(self, rays: Rays):
-        """The non-empty leaf cells each ray's segment crosses, near to far: CSR arrays
-        (start (N + 1,), cell ids, entry distance).
+    def crossed_cells(self, rays: Rays, ray, t_lo, t_hi):
+        """The non-empty leaf cells that the stretch [t_lo, t_hi] of each ray of ``ray`` (indices
+        into ``rays``) crosses: (ray index, cell id) pairs, in no particular order.
 
-        Breadth-first: per level, every (ray, node) pair still crossing its node's cell is
-        kept; a leaf's pair is an answer, an inner node's expands to its non-empty children
-        (``_child_slabs``).
+        Breadth-first: per level, every (stretch, node) pair crossing its node's cell is kept; a
+        leaf's pair is an answer, an inner node's expands to those of its non-empty children
+        that the stretch crosses (``_child_slabs``), tested on all eight at once.
         """
-        N = len(rays)
-        o, tmax = rays.origin, rays.tmax
+        o = rays.origin[ray]
         with np.errstate(divide="ignore"):
-            inv = 1.0 / rays.direction
-        slack = 1e-9 * (self.scale + np.abs(o).max(axis=1))
+            inv = 1.0 / rays.direction[ray]
+        sl = 1e-9 * (self.scale + np.abs(o).max(axis=1))
+        lo_b, hi_b = t_lo - sl, t_hi + sl
+        tn, tf = self._root_slab(o, inv)
+        ok = (tn <= tf + sl) & (tf >= lo_b) & (tn <= hi_b) & self.nonempty[0]
+        sel = np.nonzero(ok)[0]  # which stretch each (stretch, node) pair belongs to
+        node = np.zeros(len(sel), dtype=np.int64)
+        out_r, out_c = [], []
+        while len(sel):
+            fc = self.first_child[node]
+            is_leaf = fc < 0
+            out_r.append(ray[sel[is_leaf]])
+            out_c.append(node[is_leaf])
+            inner = ~is_leaf
+            sel, node, fc = sel[inner], node[inner], fc[inner]
+            if len(sel) == 0:
+                break
+            tn, tf = self._child_slabs(node, o[sel], inv[sel])
+            s = sl[sel, None]
+            ok = self.child_nonempty[node] & (tn <= tf + s)
+            ok &= (tf >= lo_b[sel, None]) & (tn <= hi_b[sel, None])
+            rows, octs = np.nonzero(ok)
+            sel, node = sel[rows], fc[rows] + octs
+        return np.concatenate(out_r), np.concatenate(out_c)
+
+    def _root_slab(self, o, inv):
+        """Slab interval (tn, tf) of the root's cell for rays (o, 1 / direction)."""
         with np.errstate(invalid="ignore", over="ignore"):
             t1 = (self.lo[0] - o) * inv
             t2 = (self.hi[0] - o) * inv
@@ -129,41 +165,14 @@ class Octree:
         # it: a ray in a plane of the slab has no bound on that axis (it is in the slab).
         tn = np.fmax.reduce(np.minimum(t1, t2), axis=1)
         tf = np.fmin.reduce(np.maximum(t1, t2), axis=1)
-        ray = np.arange(N)
-        node = np.zeros(N, dtype=np.int64)
-        out_r, out_c, out_t = [], [], []
-        while len(ray):
-            sl = slack[ray]
-            ok = (tn <= tf + sl) & (tf >= -sl) & (tn <= tmax[ray] + sl)
-            ray, node, tn = ray[ok], node[ok], tn[ok]
-            fc = self.first_child[node]
-            is_leaf = fc < 0
-            out_r.append(ray[is_leaf])
-            out_c.append(node[is_leaf])
-            out_t.append(np.maximum(tn[is_leaf], 0.0))
-            inner = ~is_leaf
-            ray, node, fc = ray[inner], node[inner], fc[inner]
-            if len(ray) == 0:
-                break
-            tn, tf = self._child_slabs(node, o[ray], inv[ray])
-            child = fc[:, None] + np.arange(8)
-            rows, octs = np.nonzero(self.nonempty[child])
-            ray, node = ray[rows], child[rows, octs]
-            tn, tf = tn[rows, octs], tf[rows, octs]
-        r = np.concatenate(out_r)
-        c = np.concatenate(out_c)
-        t = np.concatenate(out_t)
-        order = np.lexsort((t, r))
-        r, c, t = r[order], c[order], t[order]
-        start = np.searchsorted(r, np.arange(N + 1))
-        return start, c, t
+        return tn, tf
 
     def _child_slabs(self, node, o, inv):
         """Slab intervals (tn, tf), (n, 8) in octant order, of the eight children of each
         (ray, inner node) pair: the distances to the node's three planes per axis (low side,
         middle, high side); each child's interval is made of two of them, so the children cost
         no box lookups of their own."""
-        planes = np.stack([self.lo[node], self.mid[node], self.hi[node]], axis=2)  # (n, 3, 3)
+        planes = self.planes[node]  # (n, 3, 3)
         with np.errstate(invalid="ignore", over="ignore"):
             T = (planes - o[:, :, None]) * inv[:, :, None]
         lo_t = np.minimum(T[:, :, :2], T[:, :, 1:])  # (n, axis, half); nan: no bound
@@ -180,43 +189,59 @@ class Octree:
         return tn, tf
 
     def _rounds(self, rays: Rays, counters: CullingCounters, stop):
-        """Visits the cells of every ray near to far in rounds; yields the candidate hits of
-        each round (ray, polygon, t, t's error) after the culling tests. ``stop(active rays,
-        entry distance of their next cell)`` says which rays are done."""
-        start, cells, entry = self.crossed_cells(rays)
-        cur = start[:-1].copy()
-        end = start[1:]
-        active = np.nonzero(end > cur)[0]
-        seen = np.zeros(0, dtype=np.int64)  # (ray, polygon) keys tested so far
-        per_ray = 1
-        P = self.P
+        """Walks every ray near to far, one stretch of its segment per round; yields the
+        candidate hits of each round (ray, polygon, t, t's error) after the culling tests.
+        ``stop(active rays, distance walked)`` says which rays are done.
+
+        The stretches double in length from round to round (the first is ``FIRST_STRETCH`` of
+        the scene's size), so a ray whose answer is near (a shadow ray blocked by the next bump
+        of its own surface) never enumerates the cells beyond, and one that crosses the whole
+        scene takes a handful of rounds. A cell across two stretches is visited in both; each
+        of its polygons is tested once per ray (``seen``).
+        """
+        N, P = len(rays), self.P
+        with np.errstate(divide="ignore"):
+            tn, tf = self._root_slab(rays.origin, 1.0 / rays.direction)
+        slack = 1e-9 * (self.scale + np.abs(rays.origin).max(axis=1))
+        end = np.minimum(tf, rays.tmax)  # past it the ray is outside the root's cell
+        walked = np.maximum(tn, 0.0)
+        active = np.nonzero((tn <= tf + slack) & (walked <= end + slack))[0]
+        stretch = FIRST_STRETCH * self.scale
+        seen = np.zeros(0, dtype=np.int64)  # sorted (ray, polygon) keys tested so far
+        alive = np.zeros(N, dtype=bool)
         while len(active):
-            n = np.minimum(per_ray, end[active] - cur[active])
-            ar = np.repeat(active, n)
-            k = np.arange(len(ar)) - np.repeat(np.cumsum(n) - n, n)
-            cell = cells[np.repeat(cur[active], n) + k]
-            cur[active] += n
-            cnt = self.leaf_count[cell]
-            ri = np.repeat(ar, cnt)
-            k = np.arange(len(ri)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-            pi = self.leaf_polys[np.repeat(self.leaf_start[cell], cnt) + k]
-            keys = np.unique(ri * P + pi)
+            t_hi = np.minimum(walked[active] + stretch, end[active])
+            ri, cell = self.crossed_cells(rays, active, walked[active], t_hi)
+            keys = _sorted_unique(self._pair_keys(ri, cell))
             if len(seen):
                 keys = keys[~_sorted_isin(keys, seen)]
-            seen = np.union1d(seen, keys) if len(seen) else keys
-            ri, pi = np.divmod(keys, P)
-            yield cull(
-                rays, self.polygons, ListedPairs(rays, self.polygons, ri, pi), counters, self._mag
-            )
-            more = active[cur[active] < end[active]]
+                seen = np.concatenate([seen, keys])
+                seen.sort(kind="stable")  # two sorted runs: a merge
+            else:
+                seen = keys
+            for s in range(0, len(keys), PAIRS_PER_TEST):
+                ri, pi = np.divmod(keys[s : s + PAIRS_PER_TEST], P)
+                pairs = ListedPairs(rays, self.polygons, ri, pi)
+                yield cull(rays, self.polygons, pairs, counters, self._mag)
+            walked[active] = t_hi
+            going = t_hi < end[active]
+            more = active[going]
             if len(more):
-                done = stop(more, entry[cur[more]])
-                more = more[~done]
+                more = more[~stop(more, t_hi[going])]
             if len(more) < len(active) and len(seen):
                 # forget the keys of rays that left, so the set stays small
-                seen = seen[np.isin(seen // P, more, assume_unique=False)]
+                alive[active] = False
+                alive[more] = True
+                seen = seen[alive[seen // P]]
             active = more
-            per_ray = min(2 * per_ray, MAX_CELLS_PER_ROUND)
+            stretch *= STRETCH_GROWTH
+
+    def _pair_keys(self, ri, cell):
+        """ray * P + polygon for every polygon of every (ray, cell) pair."""
+        cnt = self.leaf_count[cell]
+        r = np.repeat(ri, cnt)
+        k = np.arange(len(r)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        return r * self.P + self.leaf_polys[np.repeat(self.leaf_start[cell], cnt) + k]
 
     # ------------------------------------------------------------------ the search interface
 
@@ -236,8 +261,9 @@ class Octree:
         margin = TIE_MARGIN * (self.scale + np.abs(rays.origin).max(axis=1))
         found = []
 
-        def stop(active, next_entry):
-            return next_entry > best_t[active] + margin[active]
+        def stop(active, walked):
+            # every cell that starts before ``walked`` is visited: none nearer is left
+            return walked > best_t[active] + margin[active]
 
         for ri, pi, t, terr in self._rounds(rays, counters, stop):
             np.minimum.at(best_t, ri, t)
@@ -260,7 +286,7 @@ class Octree:
     def _transmittance_chunk(self, rays: Rays, kt_of_polygon, counters):
         S = np.ones(len(rays))
 
-        def stop(active, next_entry):
+        def stop(active, walked):
             return S[active] == 0
 
         for ri, pi, _t, _terr in self._rounds(rays, counters, stop):
@@ -326,9 +352,9 @@ class _Builder:
         m = mid[spn]
         low = self.plo[spp] <= m  # (pairs, 3): the box reaches the lower half on each axis
         high = self.phi[spp] >= m
-        # pair x octant: octant bit k set = upper half on axis k
-        inside = np.where(_BITS[None], high[:, None, :], low[:, None, :]).all(axis=2)
-        rows, octs = np.nonzero(inside)
+        # pair x octant, looked up from the six booleans (_OCTANTS)
+        code = low @ np.array([1, 4, 16]) + high @ np.array([2, 8, 32])
+        rows, octs = np.nonzero(_OCTANTS[code])
         split_rank = np.cumsum(split) - 1
         child_pn = split_rank[spn[rows]] * 8 + octs
         child_pp = spp[rows]
@@ -387,6 +413,17 @@ def _propagate_nonempty(first_child, nonempty, depth):
     for _ in range(depth):
         nonempty[inner] = nonempty[children].any(axis=1)
     return nonempty
+
+
+def _sorted_unique(keys):
+    """np.unique by a sort and a mask (np.unique of numpy 2 hashes, many times slower here)."""
+    keys = np.sort(keys)
+    if len(keys) < 2:
+        return keys
+    keep = np.empty(len(keys), dtype=bool)
+    keep[0] = True
+    np.not_equal(keys[1:], keys[:-1], out=keep[1:])
+    return keys[keep]
 
 
 def _sorted_isin(keys, sorted_set):

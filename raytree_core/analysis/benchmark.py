@@ -14,7 +14,12 @@ Sections:
 * inner loop: ray-polygon pair tests per second (brute force and octree) against a numpy
   roofline measured here: a vectorized multiply-add over arrays of as many elements;
 * workers: the same render with 1 and 2 worker processes;
-* memory: peak resident memory of a 1920x1080 render of 1,000 polygons, in a fresh process.
+* memory: peak resident memory of a 1920x1080 render of 1,000 polygons, in a fresh process;
+* dense meshes: C on the 18-polygon Cornell box and on scanned-like meshes of 70,000 and
+  1,000,000 small triangles (scenes.scanned_scene) at 640x480, depth 2, two lights, each in a
+  fresh process (seconds, processor seconds, peak resident memory), and the growth of C's
+  time per ray from the box to the 70k mesh; with ``pythons`` (other interpreters, e.g. one
+  with numpy 2), the same renders in each, alternately.
 
 Timings are of ``render()`` on a loaded scene (the JSON parse is not counted; C's tree build is).
 ``quick`` shrinks every image; its figures are for checking, the full run's are the ones to quote.
@@ -220,6 +225,86 @@ def bench_memory(quick, log=_quiet):
     return res
 
 
+DENSE_CHILD = """
+import json, resource, sys, time
+sys.path.insert(0, {root!r})
+import numpy as np
+from raytree_core.analysis.scenes import cornell_box, scanned_scene
+from raytree_core import load_scene, render
+n, w, h = {n}, {w}, {h}
+scene = load_scene(cornell_box(w, h) if n == 18 else scanned_scene(n, w, h))
+t0, c0 = time.perf_counter(), time.process_time()
+r = render(scene, "C")
+s, c = time.perf_counter() - t0, time.process_time() - c0
+print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "seconds": round(s, 3), "cpu_seconds": round(c, 3),
+                  "rays": r.stats["rays"]["total"], "polygons": len(scene.polygons),
+                  "numpy": np.__version__, "search": r.stats["search"]}}))
+"""
+
+
+def _dense_run(python, n, w, h):
+    code = DENSE_CHILD.format(root=ROOT, n=n, w=w, h=h)
+    out = subprocess.run([python, "-c", code], capture_output=True, text=True)
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1:], "python": python}
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    res.update(image=f"{w}x{h}", python=python, scene="cornell" if n == 18 else f"scan {n}")
+    res["us_per_ray"] = round(1e6 * res["cpu_seconds"] / max(res["rays"], 1), 3)
+    return res
+
+
+def bench_dense(quick, log=_quiet, pythons=()):
+    """C on the Cornell box and on scanned-like meshes, each render in a fresh process (its
+    peak memory is the render's), in every interpreter of ``pythons`` after this one,
+    alternately; the best of two runs of each (by processor time: the machine is shared)."""
+    w, h = (160, 120) if quick else (640, 480)
+    interpreters = [sys.executable, *pythons]
+    sizes = (18, 70000) if quick else (18, 70000, 1000000)
+    rows = []
+    for n in sizes:
+        runs = {p: [] for p in interpreters}
+        for _ in range(1 if quick or n > 100000 else 2):
+            for p in interpreters:
+                runs[p].append(_dense_run(p, n, w, h))
+        for p in interpreters:
+            ok = [r for r in runs[p] if "error" not in r]
+            best = min(ok, key=lambda r: r["cpu_seconds"]) if ok else runs[p][0]
+            rows.append(best)
+            log(f"dense: {best}")
+    return rows
+
+
+def dense_growth(rows, python=None) -> float | None:
+    """Growth of C's processor time per ray from the Cornell box to the 70k mesh."""
+    python = python or sys.executable
+    by = {r["scene"]: r for r in rows if r.get("python") == python and "error" not in r}
+    if "cornell" in by and "scan 70000" in by:
+        return round(by["scan 70000"]["us_per_ray"] / by["cornell"]["us_per_ray"], 2)
+    return None
+
+
+def _dense_lines(res) -> list[str]:
+    lines = ["", "## Dense meshes (C, each render in a fresh process)", ""]
+    lines.append(
+        "| scene | polygons | image | numpy | seconds | processor s | rays | us/ray "
+        "(processor) | peak MB |"
+    )
+    lines.append("|---|---|---|---|---|---|---|---|---|")
+    for r in res["dense"]:
+        if "error" in r:
+            lines.append(f"| failed: {r['error']} ({r['python']}) |")
+            continue
+        lines.append(
+            f"| {r['scene']} | {r['polygons']} | {r['image']} | {r['numpy']} | {r['seconds']} | "
+            f"{r['cpu_seconds']} | {r['rays']} | {r['us_per_ray']} | {r['peak_rss_mb']:.0f} |"
+        )
+    g = res.get("dense_growth")
+    if g is not None:
+        lines += ["", f"Growth of C's time per ray from the Cornell box to the 70k mesh: {g}x."]
+    return lines
+
+
 def _scenes_lines(res) -> list[str]:
     lines = ["## Scenes", ""]
     lines.append("| scene | image | polygons | A s | B(4) s | C s | D s | A rays/s | C rays/s |")
@@ -314,6 +399,8 @@ def markdown(res) -> str:
     lines.append("")
     lines += _scenes_lines(res) + _threshold_lines(res) + _scaling_lines(res)
     lines += _inner_loop_lines(res) + _workers_memory_lines(res)
+    if "dense" in res:
+        lines += _dense_lines(res)
     lines += ["", "## Targets", ""]
     for t in res["targets"]:
         lines.append(f"- {t}")
@@ -350,6 +437,35 @@ def targets(res):
     m = res["memory"]
     if "peak_rss_mb" in m:
         out.append(f"{m['image']} render of 1,000 polygons: peak RSS {m['peak_rss_mb']:.0f} MB")
+    return out + _dense_targets(res, quick)
+
+
+def _dense_targets(res, quick) -> list[str]:
+    out = []
+    rows = [r for r in res.get("dense", []) if "error" not in r]
+    g = res.get("dense_growth")
+    if g is not None:
+        out.append(f"C per ray, Cornell box -> 70k scan: {g}x (target <= 4x){quick}")
+    for r in rows:
+        if r["python"] != sys.executable or r["scene"] == "cornell":
+            continue
+        big = r["polygons"] > 100000
+        limit = "< 2 GB" if big else "< 15 s on one core, < 1 GB"
+        out.append(
+            f"{r['scene']} at {r['image']}, C: {r['seconds']} s ({r['cpu_seconds']} processor "
+            f"s), peak {r['peak_rss_mb']:.0f} MB (target {limit}){quick}"
+        )
+    others = {r["python"] for r in rows} - {sys.executable}
+    for p in sorted(others):
+        mine = {r["scene"]: r for r in rows if r["python"] == sys.executable}
+        theirs = [r for r in rows if r["python"] == p and r["scene"] in mine]
+        if theirs:
+            r = max(theirs, key=lambda r: r["polygons"])
+            ratio = r["cpu_seconds"] / mine[r["scene"]]["cpu_seconds"]
+            out.append(
+                f"numpy {r['numpy']} against {mine[r['scene']]['numpy']} on {r['scene']}: "
+                f"{ratio:.2f}x the processor time (target <= 1.10x)"
+            )
     return out
 
 
@@ -360,8 +476,9 @@ def scaling_growth(scaling, octree: bool) -> float:
     return lo[-1]["us_per_ray"] / lo[0]["us_per_ray"]
 
 
-def run(quick: bool, scenes_dir: str, log=_quiet) -> dict:
-    """Every section, in the order of the full run; the results dict (benchmark.json)."""
+def run(quick: bool, scenes_dir: str, log=_quiet, pythons=()) -> dict:
+    """Every section, in the order of the full run; the results dict (benchmark.json).
+    ``pythons``: other interpreters the dense-mesh section runs too (e.g. numpy 2's)."""
     t0 = time.perf_counter()
     res = {
         "quick": quick,
@@ -376,6 +493,8 @@ def run(quick: bool, scenes_dir: str, log=_quiet) -> dict:
     res["scaling"] = bench_scaling(quick, log)
     res["workers"] = bench_workers(quick, log)
     res["scenes"] = bench_scenes(quick, scenes_dir, log)
+    res["dense"] = bench_dense(quick, log, pythons)
+    res["dense_growth"] = dense_growth(res["dense"])
     res["scaling_growth"] = {
         "octree": scaling_growth(res["scaling"], True),
         "brute_force": scaling_growth(res["scaling"], False),

@@ -177,3 +177,94 @@ def room(width=320, height=240):
         ambient=[0.12, 0.12, 0.12],
         max_depth=3,
     )
+
+
+# ---------------------------------------------------------------- dense meshes and the Cornell box
+
+
+def scan_mesh(n_polygons):
+    """A scanned-like closed surface of about ``n_polygons`` small triangles: a cube's six faces
+    gridded and projected on a sphere (no poles, so no slivers piling up), stretched into a
+    standing figure (faces three times taller than wide on its sides: long thin faces) and
+    displaced by a few octaves of sines (bumps at several scales, as a scan of a real object
+    has). Returns (vertices (n, 3) float64, faces (m, 3) int64); ``n_polygons`` // 12 cells per
+    cube face side squared, so 70,000 gives 69,312 triangles and 1,000,000 gives 1,002,252."""
+    n = max(1, int(round(math.sqrt(n_polygons / 12))))
+    s = np.linspace(-1.0, 1.0, n + 1)
+    U, V = np.meshgrid(s, s, indexing="xy")
+    one = np.ones_like(U)
+    patches = []
+    for axis in range(3):
+        for sign in (1.0, -1.0):
+            p = [U, V * sign, one * sign]  # winding flips with the sign: outward normals
+            patches.append(np.stack(p[3 - axis :] + p[: 3 - axis], -1).reshape(-1, 3))
+    cube = np.concatenate(patches)
+    d = cube / np.linalg.norm(cube, axis=1, keepdims=True)
+    bump = 0.06 * np.sin(7 * d[:, 0] + 3 * d[:, 2]) * np.cos(5 * d[:, 1])
+    bump += 0.025 * np.sin(23 * d[:, 1] + 11 * d[:, 2]) + 0.01 * np.sin(61 * d[:, 0] - 47 * d[:, 2])
+    verts = d * (1.0 + bump)[:, None] * np.array([0.6, 0.6, 1.5]) + np.array([0.0, 0.0, 1.5])
+    idx = np.arange((n + 1) ** 2).reshape(n + 1, n + 1)
+    a, b = idx[:-1, :-1].ravel(), idx[:-1, 1:].ravel()
+    c, e = idx[1:, 1:].ravel(), idx[1:, :-1].ravel()
+    cell = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, e], 1)])
+    faces = np.concatenate([cell + k * (n + 1) ** 2 for k in range(6)])
+    return verts, faces
+
+
+def scanned_scene(n_polygons, width=640, height=480, depth=2, lights=2):
+    """About ``n_polygons`` polygons: scan_mesh's figure (slightly glossy, ks = 0.2, so every
+    hit on it spawns a reflected ray) standing on a floor, ``lights`` point lights, the camera
+    framing the figure."""
+    verts, faces = scan_mesh(n_polygons - 1)
+    floor = [[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]]
+    return scene_json(
+        camera_json([0.0, -5.5, 2.6], [0.0, 0.0, 1.4], [0, 0, 1], 45, width, height),
+        [
+            material_json("scan", [0.8, 0.75, 0.7], 0.2, 0.7, 0.2, 30.0),
+            material_json("floor", [0.5, 0.55, 0.6], 0.2, 0.8, 0.1, 10.0),
+        ],
+        [
+            {"name": "scan", "vertices": verts.tolist(), "faces": faces.tolist(), "material": 0},
+            quad("floor", floor, 1),
+        ],
+        [
+            {"type": "point", "position": [3.0 * (-1) ** i, -3.0 + i, 4.5], "intensity": 0.6}
+            for i in range(lights)
+        ],
+        background=[0.05, 0.05, 0.08],
+        ambient=[0.1, 0.1, 0.1],
+        max_depth=depth,
+    )
+
+
+def cornell_box(width=640, height=480, depth=2):
+    """The Cornell box in 18 polygons: floor, ceiling, back, left (red) and right (green) walls,
+    a light panel under the ceiling (a quad; the lighting is two point lights below it), a short
+    and a tall box (six faces each)."""
+    L = 2.0
+    c = [[0, 0, 0], [L, 0, 0], [L, L, 0], [0, L, 0], [0, 0, L], [L, 0, L], [L, L, L], [0, L, L]]
+    walls = [
+        {"name": "floor", "vertices": c, "faces": [[0, 1, 2, 3]], "material": 0},
+        {"name": "ceiling", "vertices": c, "faces": [[4, 7, 6, 5]], "material": 0},
+        {"name": "back", "vertices": c, "faces": [[3, 2, 6, 7]], "material": 0},
+        {"name": "left", "vertices": c, "faces": [[0, 3, 7, 4]], "material": 1},
+        {"name": "right", "vertices": c, "faces": [[1, 5, 6, 2]], "material": 2},
+        quad("panel", [[0.7, 0.7, 1.99], [0.7, 1.3, 1.99], [1.3, 1.3, 1.99], [1.3, 0.7, 1.99]], 0),
+    ]
+    boxes = [box(1.35, 0.7, 0.0, 0.55, 0.55, 0.6, 0), box(0.65, 1.25, 0.0, 0.55, 0.55, 1.2, 0)]
+    return scene_json(
+        camera_json([1.0, -2.8, 1.0], [1.0, 1.0, 1.0], [0, 0, 1], 40, width, height),
+        [
+            material_json("white", [0.75, 0.75, 0.75], 0.2, 0.8, 0.1, 10.0),
+            material_json("red", [0.65, 0.06, 0.05], 0.2, 0.8, 0.1, 10.0),
+            material_json("green", [0.12, 0.45, 0.15], 0.2, 0.8, 0.1, 10.0),
+        ],
+        walls + boxes,
+        [
+            {"type": "point", "position": [0.6 + 0.8 * i, 0.4, 1.9], "intensity": 0.5}
+            for i in range(2)
+        ],
+        background=[0.0, 0.0, 0.0],
+        ambient=[0.1, 0.1, 0.1],
+        max_depth=depth,
+    )
