@@ -56,6 +56,7 @@ RAYS_PER_CHUNK = 1 << 14  # bounds the (ray, cell) and (ray, polygon) arrays of 
 TIE_MARGIN = 1e-7  # relative to the scene's size: how far past its best hit a ray looks on
 FIRST_STRETCH = 1 / 64  # of the scene's size: the first round's stretch of every ray
 STRETCH_GROWTH = 2  # each round's stretch is this many times longer than the previous one
+KEYS_PER_STEP = 1 << 21  # (ray, polygon) pairs one step of a round lists, at most about
 PAIRS_PER_TEST = 1 << 18  # (ray, polygon) pairs given to the culling tests at once
 
 
@@ -209,20 +210,22 @@ class Octree:
         stretch = FIRST_STRETCH * self.scale
         seen = np.zeros(0, dtype=np.int64)  # sorted (ray, polygon) keys tested so far
         alive = np.zeros(N, dtype=bool)
+        group = N  # rays per step: halved while a step's pairs exceed KEYS_PER_STEP
         while len(active):
             t_hi = np.minimum(walked[active] + stretch, end[active])
-            ri, cell = self.crossed_cells(rays, active, walked[active], t_hi)
-            keys = _sorted_unique(self._pair_keys(ri, cell))
-            if len(seen):
-                keys = keys[~_sorted_isin(keys, seen)]
-                seen = np.concatenate([seen, keys])
-                seen.sort(kind="stable")  # two sorted runs: a merge
-            else:
-                seen = keys
-            for s in range(0, len(keys), PAIRS_PER_TEST):
-                ri, pi = np.divmod(keys[s : s + PAIRS_PER_TEST], P)
-                pairs = ListedPairs(rays, self.polygons, ri, pi)
-                yield cull(rays, self.polygons, pairs, counters, self._mag)
+            s = 0
+            while s < len(active):
+                part = slice(s, s + group)
+                s += group  # before ``group`` changes
+                ri, cell = self.crossed_cells(rays, active[part], walked[active[part]], t_hi[part])
+                keys = _sorted_unique(self._pair_keys(ri, cell))
+                if len(keys) > KEYS_PER_STEP:
+                    group = max(1, group // 2)  # bounds the memory, whatever the polygon count
+                keys, seen = _new_keys(keys, seen)
+                for k in range(0, len(keys), PAIRS_PER_TEST):
+                    ri, pi = np.divmod(keys[k : k + PAIRS_PER_TEST], P)
+                    pairs = ListedPairs(rays, self.polygons, ri, pi)
+                    yield cull(rays, self.polygons, pairs, counters, self._mag)
             walked[active] = t_hi
             going = t_hi < end[active]
             more = active[going]
@@ -424,6 +427,16 @@ def _sorted_unique(keys):
     keep[0] = True
     np.not_equal(keys[1:], keys[:-1], out=keep[1:])
     return keys[keep]
+
+
+def _new_keys(keys, seen):
+    """The sorted unique ``keys`` not in the sorted set ``seen``, and the set with them."""
+    if len(seen) == 0:
+        return keys, keys
+    keys = keys[~_sorted_isin(keys, seen)]
+    seen = np.concatenate([seen, keys])
+    seen.sort(kind="stable")  # two sorted runs: timsort merges them
+    return keys, seen
 
 
 def _sorted_isin(keys, sorted_set):

@@ -138,3 +138,21 @@ def test_04_shadow_segment_stops_at_the_light():
     rays = Rays.make(np.zeros((2, 3)), np.array([[0, 0, 1.0], [0, 0, 1.0]]), tmax=[4.0, 6.0])
     S = transmittance(rays, s.polygons, np.zeros(1), CullingCounters())
     np.testing.assert_array_equal(S, [1.0, 0.0])
+
+
+def test_05_culling_never_drops_a_true_hit_on_a_dense_mesh(rng):
+    # Small, thin triangles of a scanned-like mesh, near the origin and 10^4 away from it (the
+    # block form of test c cancels there), hit by rays from around them.
+    from raytree_core.analysis.scenes import scan_mesh
+
+    verts, faces = scan_mesh(3000)
+    pick = faces[rng.choice(len(faces), 60, replace=False)]
+    for offset in (0.0, 1e4):
+        tris = [verts[f] + offset for f in pick]
+        origins = np.array([0.0, 0.0, 1.5]) + offset + rng.normal(size=(120, 3)) * 3
+        targets = np.array([tris[i].mean(axis=0) for i in rng.integers(0, len(tris), 120)])
+        d = targets + rng.normal(size=(120, 3)) * 0.01 - origins
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        true_hits, c = check_conservative(rng, tris, origins, d)
+        assert true_hits > 30
+        assert c.rejected_c > 0

@@ -130,3 +130,23 @@ def test_07_cornell_box_has_18_polygons_and_c_matches_a_with_a_tree():
     c = render(scene, "C", octree_min_polygons=1)
     np.testing.assert_array_equal(c.image, a.image)
     assert (a.polygon_ids >= 0).mean() > 0.9  # the box fills the view, but for its open front
+
+
+def test_08_bounded_steps_give_the_same_answers(monkeypatch):
+    # With a tiny budget of pairs per step the rounds split their rays into many steps (how
+    # memory stays bounded on any mesh): the answers and the counters do not change.
+    from raytree_core.accel import octree
+
+    polys = scan_polygons(2000)
+    tree = Octree(polys)
+    kt = np.where(np.arange(len(polys)) % 2 == 0, 0.0, 0.5)
+    surf, aimed = dense_rays(polys, 800, 3)
+    want_c = CullingCounters()
+    want = tree.intersect(aimed, want_c), tree.transmittance(surf, kt, want_c)
+    monkeypatch.setattr(octree, "KEYS_PER_STEP", 50)
+    got_c = CullingCounters()
+    got = tree.intersect(aimed, got_c), tree.transmittance(surf, kt, got_c)
+    np.testing.assert_array_equal(got[0][0], want[0][0])
+    np.testing.assert_array_equal(got[0][1], want[0][1])
+    np.testing.assert_array_equal(got[1], want[1])
+    assert got_c == want_c
