@@ -42,8 +42,12 @@ def intersect(rays: Rays, polygons, counters: CullingCounters):
     hit_p = np.full(N, -1, dtype=np.int64)
     hit_t = np.full(N, np.inf)
     for ri, pi, t, terr in candidate_hits(rays, polygons, counters):
-        rows = np.unique(ri)
-        local = np.searchsorted(rows, ri)
+        # ri is sorted (the block's pairs come row by row): its distinct rays by a mask, not
+        # np.unique (hash-based in numpy 2, and a sort in 1.x, for what is already in order)
+        first = np.ones(len(ri), dtype=bool)
+        np.not_equal(ri[1:], ri[:-1], out=first[1:])
+        rows = ri[first]
+        local = np.cumsum(first) - 1
         bp, bt = nearest_per_key(local, pi, t, terr, len(rows))
         hit_p[rows], hit_t[rows] = bp, bt
     return hit_p, hit_t

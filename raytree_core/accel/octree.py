@@ -173,20 +173,21 @@ class Octree:
         (ray, inner node) pair: the distances to the node's three planes per axis (low side,
         middle, high side); each child's interval is made of two of them, so the children cost
         no box lookups of their own."""
-        planes = self.planes[node]  # (n, 3, 3)
+        T = self.planes[node]  # (n, 3, 3), a copy: worked in place
         with np.errstate(invalid="ignore", over="ignore"):
-            T = (planes - o[:, :, None]) * inv[:, :, None]
+            T -= o[:, :, None]
+            T *= inv[:, :, None]
         lo_t = np.minimum(T[:, :, :2], T[:, :, 1:])  # (n, axis, half); nan: no bound
         hi_t = np.maximum(T[:, :, :2], T[:, :, 1:])
-        # octant = x + 2 y + 4 z (its bit k: the upper half on axis k), by broadcasting
-        tn = np.fmax(
-            np.fmax(lo_t[:, 2, :, None, None], lo_t[:, 1, None, :, None]),
-            lo_t[:, 0, None, None, :],
-        ).reshape(-1, 8)
-        tf = np.fmin(
-            np.fmin(hi_t[:, 2, :, None, None], hi_t[:, 1, None, :, None]),
-            hi_t[:, 0, None, None, :],
-        ).reshape(-1, 8)
+        # octant = x + 2 y + 4 z (its bit k: the upper half on axis k), by broadcasting into
+        # preallocated arrays (no temporaries: this is the traversal's hottest step)
+        tn = np.empty((len(node), 2, 2, 2))
+        tf = np.empty((len(node), 2, 2, 2))
+        np.fmax(lo_t[:, 2, :, None, None], lo_t[:, 1, None, :, None], out=tn)
+        np.fmax(tn, lo_t[:, 0, None, None, :], out=tn)
+        np.fmin(hi_t[:, 2, :, None, None], hi_t[:, 1, None, :, None], out=tf)
+        np.fmin(tf, hi_t[:, 0, None, None, :], out=tf)
+        tn, tf = tn.reshape(-1, 8), tf.reshape(-1, 8)
         return tn, tf
 
     def _rounds(self, rays: Rays, counters: CullingCounters, stop):
