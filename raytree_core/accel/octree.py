@@ -91,21 +91,23 @@ class Octree:
         root_lo, root_hi, self.scale = _root_cell(plo, phi)
         tree = _Builder(plo, phi, leaf_size, max_depth)
         self.depth = tree.build(root_lo, root_hi)
-        self.lo = np.concatenate(tree.los)
-        self.hi = np.concatenate(tree.his)
-        self.mid = (self.lo + self.hi) / 2  # the same numbers the children's cells are made of
+        # per node, the planes of its cell per axis (low side, middle, high side), (3, 3): what
+        # the descent gathers; lo, mid and hi are views of it (a 1M-polygon mesh has 5M nodes)
+        lo, hi = np.concatenate(tree.los), np.concatenate(tree.his)
+        del tree.los, tree.his
+        self.planes = np.stack([lo, (lo + hi) / 2, hi], axis=2)
+        # the middle: the same numbers the children's cells are made of
+        self.lo, self.mid, self.hi = (self.planes[:, :, k] for k in range(3))
         self.first_child = np.concatenate(tree.first_child)
         self.leaf_start = np.concatenate(tree.leaf_start)
         self.leaf_count = np.concatenate(tree.leaf_count)
         self.leaf_polys = np.concatenate(tree.leaf_polys)
         # A node is worth visiting when some polygon is below it.
         self.nonempty = _propagate_nonempty(self.first_child, self.leaf_count > 0, self.depth)
-        # per inner node: which of its eight children are worth visiting; per node, the
-        # planes of its cell (low side, middle, high side) per axis, (3, 3)
+        # per inner node: which of its eight children are worth visiting
         inner = self.first_child >= 0
         self.child_nonempty = np.zeros((len(self.lo), 8), dtype=bool)
         self.child_nonempty[inner] = self.nonempty[self.first_child[inner, None] + np.arange(8)]
-        self.planes = np.stack([self.lo, self.mid, self.hi], axis=2)
         self.build_seconds = time.perf_counter() - t0
         self._mag = error_magnitude(polygons)  # the culling pipeline's, as the brute force's
 
