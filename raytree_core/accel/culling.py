@@ -27,7 +27,9 @@ keeps the one set of counters (``CullingCounters``): each pair is counted once a
 once by the first test that rejects it. The searches differ only in which pairs they propose
 and so in how tests a and b are evaluated: the brute force proposes every ray of a block
 against every polygon (``AllPairs``: a and b as matrix products, its speed), the octree a list
-of pairs (``ListedPairs``: a and b per pair). From test c on, every pair is computed alike.
+of pairs (``ListedPairs``: a and b per pair). The brute force also runs test c over its block
+first (``AllPairs.sphere_prefilter``, conservative: it drops only pairs test c drops), so that
+only a few pairs are gathered; from test c on, every pair is computed alike, t included.
 The polygon a ray leaves (``Rays.skip``: its origin lies on it) is never a candidate and is not
 counted as tested.
 """

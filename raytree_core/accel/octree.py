@@ -12,13 +12,15 @@ Why an octree, and this one:
   adapts to where the polygons are. A uniform grid does not (a small detailed object in a large
   room gets one cell) and walks empty space cell by cell; a BVH holds each polygon once, but
   its boxes overlap, so near-to-far order and early stopping are only approximate.
-* Traversal is batched (no Python loop per ray): the cells a batch of rays crosses are found by
-  a breadth-first descent (one numpy step per level: every (ray, node) pair expands to the
-  children the ray's segment meets, by the slab test), then sorted by entry distance per ray.
-  The rays then visit their cells near to far in *rounds* (1, 2, 4, ... cells per ray per round,
-  so a few numpy steps cover a ray's whole path); a ray leaves the batch as soon as it has a hit
-  nearer than the entry of its next cell (``intersect``), or an opaque polygon on its segment
-  (``transmittance``).
+* Traversal is batched (no Python loop per ray): every ray walks its segment near to far in
+  *rounds*, one stretch per round (each twice as long as the last, ``_rounds``); the cells a
+  stretch crosses are found by a breadth-first descent (one numpy step per level: every
+  (stretch, node) pair expands to the non-empty children the stretch meets, by the slab test,
+  ``crossed_cells``). A ray leaves as soon as it has walked past its best hit (``intersect``),
+  or has an opaque polygon on its segment (``transmittance``), so a shadow ray blocked near its
+  origin never enumerates the cells beyond. A round runs in steps of a bounded number of
+  (ray, polygon) pairs: the memory does not grow with the polygon count. Uniqueness of pairs is
+  by sorting and merging, never by hashing (numpy 2's ``np.unique`` hashes, many times slower).
 * The paper's tests a to d run through the one culling pipeline (culling.cull, with the brute
   force's error bounds), pair by pair (culling.ListedPairs) on the polygons of the visited
   cells, so the counters keep their meaning: ``tested`` counts the (ray, polygon) pairs the
@@ -28,11 +30,11 @@ Why an octree, and this one:
 Exactness. The nearest hit is chosen among the candidates found with the same rule as the brute
 force (search.nearest_per_key: ties within the error bounds go to the lowest polygon index).
 Polygon boxes are padded by their rounding margin and the slab test has a slack, so a polygon
-the ray meets is always in a cell the ray is found to cross; a ray goes on to its next cell
-while that cell starts within ``TIE_MARGIN`` (relative to the scene's size) of its best hit, so
+the ray meets is always in a cell the ray is found to cross; a ray goes on while the cells
+ahead start within ``TIE_MARGIN`` (relative to the scene's size) of its best hit, so
 polygons that tie with the best hit are found too. Hence the same polygon as the brute force
-at every ray (test_13). The one possible difference: N . D, and so t, comes from a pairwise dot
-product instead of a matrix product, which may round differently in the last bit.
+at every ray (test_13), and the same t to the bit: both take t from the same per-pair
+arithmetic (culling.AllPairs.nd_of), so the images agree (test_19).
 
 The search protocol (search.py) is the octree's interface; ``make_search`` and
 ``MIN_POLYGONS`` (which search C and D use) live there and are re-exported here.
