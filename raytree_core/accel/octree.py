@@ -36,8 +36,8 @@ polygons that tie with the best hit are found too. Hence the same polygon as the
 at every ray (test_13), and the same t to the bit: both take t from the same per-pair
 arithmetic (culling.AllPairs.nd_of), so the images agree (test_19).
 
-The search protocol (search.py) is the octree's interface; ``make_search`` and
-``MIN_POLYGONS`` (which search C and D use) live there and are re-exported here.
+The search protocol (search.py) is the octree's interface; ``MIN_POLYGONS`` lives there and is
+re-exported here; ``make_search`` (which search C and D use) is the family's, in __init__.py.
 """
 
 from __future__ import annotations
@@ -48,9 +48,9 @@ import numpy as np
 
 from ..geometry.rays import Rays
 from .culling import EPS, CullingCounters, ListedPairs, cull, error_magnitude
-from .search import MIN_POLYGONS, make_search, nearest_per_key
+from .search import MIN_POLYGONS, nearest_per_key
 
-__all__ = ["MIN_POLYGONS", "Octree", "make_search", "polygon_boxes"]
+__all__ = ["MIN_POLYGONS", "Octree", "polygon_boxes"]
 
 LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting helps)
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most

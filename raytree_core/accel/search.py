@@ -77,15 +77,3 @@ def nearest_per_key(keys, polys, t, terr, n_keys, rank=None):
     best_p[keys[chosen]] = polys[chosen]
     best_t[keys[chosen]] = t[chosen]
     return best_p, best_t
-
-
-def make_search(polygons, min_polygons: int = MIN_POLYGONS) -> Search:
-    """The search of Algorithms C and D: an octree, or the brute force below ``min_polygons``
-    (where building and walking a tree costs more than it saves)."""
-    # Imported here: both modules import this one (nearest_per_key).
-    from .brute_force import BruteForce
-    from .octree import Octree
-
-    if len(polygons) < max(1, min_polygons):
-        return BruteForce(polygons)
-    return Octree(polygons)

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..accel import MIN_POLYGONS, make_search
 from ..accel.brute_force import BruteForce
-from ..accel.octree import MIN_POLYGONS, make_search
 from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
 from .context import RenderContext

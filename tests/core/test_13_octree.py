@@ -14,9 +14,10 @@ import pytest
 from scenekit import material, point_light, quad, scene
 
 from raytree_core import load_scene, render
+from raytree_core.accel import make_search
 from raytree_core.accel.brute_force import BruteForce
 from raytree_core.accel.culling import CullingCounters
-from raytree_core.accel.octree import MIN_POLYGONS, Octree, make_search, polygon_boxes
+from raytree_core.accel.octree import MIN_POLYGONS, Octree, polygon_boxes
 from raytree_core.accel.search import Search
 from raytree_core.geometry.polygons import Polygons
 from raytree_core.geometry.rays import Rays
