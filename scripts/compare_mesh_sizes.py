@@ -1,4 +1,4 @@
-"""Error against run time for Algorithm B's mesh sizes n (issue: the mesh-size comparison).
+"""Error against run time for Algorithm B's mesh sizes n.
 
     python scripts/compare_mesh_sizes.py SCENE.json [--sizes 2,3,4,5,6,7,8] [--out DIR]
         [--width W --height H] [--repeats K] [--no-adaptive]
