@@ -6,10 +6,21 @@ import bpy
 
 from .core import core
 from .props import label as algorithm_label
-from .rendering import RenderFailed, prepare, run_core, to_rgba_bottom_up, total_rays, total_seconds
+from .rendering import (
+    RenderFailed,
+    blender_result,
+    border_region,
+    prepare,
+    run_core,
+    to_rgba_bottom_up,
+    total_rays,
+    total_seconds,
+)
 
 # The last F12 render, for the headless script and the panel: status is "ok", "error" or
-# "cancelled"; on "ok" also the scene dict that was rendered and the core's result.
+# "cancelled"; on "ok" also the scene dict that was rendered, the core's result (the full
+# frame's pixel grid), the render region (row0, row1, col0, col1) and what Blender's Render
+# Result holds: "image" and "polygon_ids" (rows top-down; rendering.blender_result).
 LAST = {"status": None}
 
 
@@ -23,13 +34,13 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
     def render(self, depsgraph):
         LAST.clear()
         LAST["status"] = None
-        scene = depsgraph.scene
-        settings = scene.raytree
+        settings = depsgraph.scene.raytree
         algorithm, mesh = settings.algorithm, settings.mesh
         label = algorithm_label(algorithm, mesh)
         warnings = []
         try:
             data, core_scene = prepare(depsgraph, warnings)
+            region = border_region(depsgraph.scene.render, data["camera"])
         except RenderFailed as exc:
             self._fail(str(exc))
             return
@@ -38,35 +49,46 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
 
         def progress(fraction, phase):
             self.update_progress(fraction)
-            self.update_stats("", f"RayTree {label} | {phase.replace('_', ' ')} {fraction:.0%}")
+            self.update_stats("", f"Algorithm {label} | {phase.replace('_', ' ')} {fraction:.0%}")
 
         try:
             result = run_core(
-                core_scene, algorithm, mesh, progress, self.test_break, settings.workers
+                core_scene, algorithm, mesh, progress, self.test_break, settings.workers, region
             )
         except core.RenderCancelled:
             LAST["status"] = "cancelled"
             self.update_stats("", "RayTree: cancelled")
             return
-        except (
-            ValueError,
-            MemoryError,
-            core.WorkerError,
-        ) as exc:  # e.g. an algorithm this core does not have
+        except (ValueError, MemoryError, core.WorkerError) as exc:
             self._fail(str(exc))
             return
+        if not self._write_result(result, region):
+            return
+        rays, seconds = total_rays(result.stats), total_seconds(result.stats)
+        self.update_stats("", f"Algorithm {label} | {rays:,} rays | {seconds:.2f} s")
+        LAST.update(status="ok", scene=data, result=result, warnings=warnings, label=label)
+        LAST.update(region=region, **blender_result(result, region, depsgraph.scene.render))
 
-        width, height = data["camera"]["width"], data["camera"]["height"]
-        out = self.begin_result(0, 0, width, height)
+    def _write_result(self, result, region):
+        """The region's pixels (the whole frame without one) into Blender's Render Result,
+        which Blender sizes to the region (and, without "Crop to Render Region", places in
+        the full frame itself)."""
+        row0, row1, col0, col1 = region
+        out = self.begin_result(0, 0, col1 - col0, row1 - row0)
         try:
+            if (out.resolution_x, out.resolution_y) != (col1 - col0, row1 - row0):
+                self._fail(
+                    f"Blender's render result is {out.resolution_x} x {out.resolution_y}, the "
+                    f"render region {col1 - col0} x {row1 - row0} pixels: nothing written"
+                )
+                return False
             # Assigning a (pixels, 4) array works in Blender 3.4 and 5.0 (foreach_set does not
             # in 3.4); Blender's rows run bottom-up.
-            out.layers[0].passes["Combined"].rect = to_rgba_bottom_up(result.image).reshape(-1, 4)
+            part = result.image[row0:row1, col0:col1]
+            out.layers[0].passes["Combined"].rect = to_rgba_bottom_up(part).reshape(-1, 4)
         finally:
             self.end_result(out)
-        rays, seconds = total_rays(result.stats), total_seconds(result.stats)
-        self.update_stats("", f"RayTree {label} | {rays:,} rays | {seconds:.2f} s")
-        LAST.update(status="ok", scene=data, result=result, warnings=warnings, label=label)
+        return True
 
     def _fail(self, message):
         LAST.update(status="error", message=message)

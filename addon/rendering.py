@@ -38,10 +38,11 @@ def prepare(depsgraph, warnings):
     return data, scene
 
 
-def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1):
+def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1, region=None):
     """core.render with RayTree's cancel flag and progress hooks; the algorithm as the enum
     identifier ('A', 'B', 'B_ADAPTIVE'). ``workers`` > 1 renders on that many worker
-    processes (plain Python processes: the core never needs bpy, algorithms/parallel.py)."""
+    processes (plain Python processes: the core never needs bpy, algorithms/parallel.py).
+    ``region`` (row0, row1, col0, col1), e.g. border_region's, renders only those pixels."""
 
     def on_progress(fraction, phase):
         if progress is not None:
@@ -57,6 +58,8 @@ def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1):
         kwargs["workers"] = int(workers)
     if needs_mesh(algorithm):
         kwargs["mesh"] = int(mesh)
+    if region is not None and tuple(region) != (0, scene.camera.height, 0, scene.camera.width):
+        kwargs["region"] = tuple(region)
     t0 = time.perf_counter()
     try:
         result = core.render(scene, CORE_ALGORITHM[algorithm], **kwargs)
@@ -64,6 +67,47 @@ def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1):
         CANCEL.clear()
     result.stats.setdefault("wall_seconds", time.perf_counter() - t0)
     return result
+
+
+def border_region(render, camera):
+    """Blender's Render Region (``render.use_border``, ``border_min_x`` ..) in the core's pixels:
+    (row0, row1, col0, col1), half-open, row 0 at the top; the whole frame without a region.
+
+    Blender's own rounding (render_init_from_main): each border coordinate, a float32, times
+    the frame's size in pixels, in float32, truncated; its y runs bottom-up."""
+    width, height = int(camera["width"]), int(camera["height"])
+    if not render.use_border:
+        return (0, height, 0, width)
+    f32 = np.float32
+
+    def pixels(value, size):
+        return int(f32(value) * f32(size))
+
+    x0, x1 = pixels(render.border_min_x, width), pixels(render.border_max_x, width)
+    y0, y1 = pixels(render.border_min_y, height), pixels(render.border_max_y, height)
+    if x1 <= x0 or y1 <= y0:  # (Blender itself refuses this as "Image too small")
+        raise RenderFailed(
+            f"the render region is {max(0, x1 - x0)} x {max(0, y1 - y0)} pixels of the "
+            f"{width} x {height} frame: nothing to render"
+        )
+    return (height - y1, height - y0, x0, x1)
+
+
+def blender_result(result, region, render):
+    """What Blender's Render Result holds after a render in ``region``: {"image", "polygon_ids"},
+    rows top-down. With "Crop to Render Region" the region alone; without, the full frame
+    with the region in place and black (id -1) around it, as Blender composes it."""
+    row0, row1, col0, col1 = region
+    if render.use_border and render.use_crop_to_border:
+        return {
+            "image": result.image[row0:row1, col0:col1],
+            "polygon_ids": result.polygon_ids[row0:row1, col0:col1],
+        }
+    image = np.zeros_like(result.image)
+    ids = np.full_like(result.polygon_ids, -1)
+    image[row0:row1, col0:col1] = result.image[row0:row1, col0:col1]
+    ids[row0:row1, col0:col1] = result.polygon_ids[row0:row1, col0:col1]
+    return {"image": image, "polygon_ids": ids}
 
 
 def total_rays(stats):

@@ -115,9 +115,11 @@ def main():
     result = last["result"]
     for text in last.get("warnings", []):
         print(f"{PROG}: warning: {text}", file=sys.stderr)
-    imageio.write_image(args.out, result.image)
+    # What Blender's Render Result holds: the render region alone with "Crop to Render
+    # Region", else the full frame with the region in place (engine.LAST).
+    imageio.write_image(args.out, last["image"])
     if args.aov_polygon:
-        imageio.write_array(args.aov_polygon, result.polygon_ids)
+        imageio.write_array(args.aov_polygon, last["polygon_ids"])
     if args.stats:
         text = json.dumps(result.stats, indent=2, default=float) + "\n"
         imageio.write_bytes(args.stats, text.encode("utf-8"))

@@ -50,13 +50,23 @@ def trace_pixels(ctx, ids, pix, fraction=(0.0, 1.0)):
     return colour, signature
 
 
-def visible_ids(ctx):
+def visible_ids(ctx, margin=0):
     """The polygon seen at each pixel (primary.visible_polygons), on the worker processes'
-    bands of screen lines when there are workers."""
+    bands of screen lines when there are workers; in a render region, on its lines and
+    ``margin`` more each side."""
     with ctx.stats.phase("shooting_rays"):
         if ctx.pool is not None:
-            return ctx.pool.primary(ctx)
-        return visible_polygons(ctx.scene, ctx.stats, ctx.monitor)
+            return ctx.pool.primary(ctx, ctx.rows(margin))
+        return visible_polygons(ctx.scene, ctx.stats, ctx.monitor, rows=ctx.rows(margin))
+
+
+def in_region(ctx, pix):
+    """Which of the pixels ``pix`` (flat indices) lie in the render region (all without one)."""
+    if ctx.region is None:
+        return np.ones(len(pix), dtype=bool)
+    row0, row1, col0, col1 = ctx.region
+    rows, cols = np.divmod(pix, ctx.scene.camera.width)
+    return (rows >= row0) & (rows < row1) & (cols >= col0) & (cols < col1)
 
 
 def render_a(ctx):
@@ -64,6 +74,7 @@ def render_a(ctx):
     H, W = cam.height, cam.width
     ids = visible_ids(ctx)
     pix = np.flatnonzero(ids >= 0)
+    pix = pix[in_region(ctx, pix)]
     ctx.stats.rays["primary"] += len(pix)
     image = np.empty((H * W, 3))
     image[:] = ctx.scene.background

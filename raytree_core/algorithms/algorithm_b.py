@@ -172,13 +172,18 @@ def render_b(ctx, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE):
     scene, stats = ctx.scene, ctx.stats
     cam = scene.camera
     H, W = cam.height, cam.width
-    ids = visible_ids(ctx)
+    # In a render region, the lines of every cell that reaches into it (_cells_in_region).
+    ids = visible_ids(ctx, margin=min(n, max(H, W)) - 1)
     image = np.empty((3, H * W))  # channels first (blend_cells); the caller's copy transposes
     image[:] = np.asarray(scene.background, dtype=np.float64)[:, None]
     pix = np.flatnonzero(ids >= 0)
     if len(pix) == 0:
         return image.T.reshape(H, W, 3), ids
     pix, rows, cols, cells, pix_cell, offset = _initial_cells(scene, ids, pix, n)
+    if ctx.region is not None:
+        pix, rows, cols, cells, pix_cell, offset = _cells_in_region(
+            ctx.region, pix, rows, cols, cells, pix_cell, offset
+        )
     corners = _Corners(ctx, ids, reuse=adaptive)
     exact = np.zeros(len(pix), dtype=bool)  # pixels traced one by one
     level = 0
@@ -228,6 +233,26 @@ def _initial_cells(scene, ids, pix, n):
     n = min(n, max(H, W))
     cells, pix_cell, offset = _cells_of_pixels(p, rows, cols, r0, c0, r1, c1, n)
     return pix, rows, cols, cells, pix_cell, offset
+
+
+def _cells_in_region(region, pix, rows, cols, cells, pix_cell, offset):
+    """A render region: the full frame's cells that hold some of its pixels, whole (with their
+    pixels outside it, so that each cell is blended and split exactly as in the full frame),
+    and their pixels; the other cells are left out."""
+    row0, row1, col0, col1 = region
+    _, y0, y1, x0, x1 = cells.T
+    keep = (y0 < row1) & (y1 >= row0) & (x0 < col1) & (x1 >= col0)
+    number = (np.cumsum(keep) - 1).astype(pix_cell.dtype)
+    mine = keep[pix_cell]
+    dy, dx = offset
+    return (
+        pix[mine],
+        rows[mine],
+        cols[mine],
+        cells[keep],
+        number[pix_cell[mine]],
+        (dy[mine], dx[mine]),
+    )
 
 
 def _corner_colours(corners, cells, pix_cell, offset, W):

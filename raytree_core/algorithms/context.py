@@ -29,7 +29,16 @@ class RenderContext:
     monitor: Monitor = field(default_factory=Monitor)
     pool: WorkerPool | None = None
     model: ShadingModel | None = None
+    # A render region (Blender's Render Region): the pixels (row0, row1, col0, col1), half-open,
+    # of the full frame to render, in the frame's own pixel grid; None renders them all.
+    region: tuple | None = None
 
     def __post_init__(self):
         if self.model is None:
             self.model = shading_model(self.scene)
+
+    def rows(self, margin=0):
+        """The screen lines the render needs: the region's, ``margin`` more each side."""
+        if self.region is None:
+            return None
+        return (self.region[0] - margin, self.region[1] + margin)

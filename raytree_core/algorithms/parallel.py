@@ -162,7 +162,7 @@ def _worker(conn, scene, search) -> None:
                 origin, direction, poly, t = args
                 result = trace(ctx, Rays.make(origin, direction), poly, t)
             else:  # timed by the caller, whose phase "shooting_rays" waits for it
-                result = visible_polygons(scene, stats, None, band_share=args)
+                result = visible_polygons(scene, stats, None, band_share=args[:2], rows=args[2])
         except Exception as exc:  # sent back so the caller can name the failure
             conn.send((task_id, "error", f"{type(exc).__name__}: {exc}"))
             return
@@ -261,12 +261,12 @@ class WorkerPool:
         self._run(tasks, store, ctx, fraction, "ray trees")
         return colour, signature
 
-    def primary(self, ctx):
+    def primary(self, ctx, rows=None):
         """primary.visible_polygons, its bands shared among the workers (k, k + K, ...)."""
         cam = self.scene.camera
         ids = np.full((cam.height, cam.width), -1, dtype=np.int64)
         K = self.workers
-        tasks = [("primary", (k, K)) for k in range(K)]
+        tasks = [("primary", (k, K, rows)) for k in range(K)]
 
         def store(k, result):
             mine = result >= 0  # a pixel is in one band, so in one share

@@ -59,12 +59,13 @@ def plane_depth(scene, d, poly):
         return np.einsum("ij,ij->i", normal, oc) / nd
 
 
-def visible_polygons(scene, stats=None, monitor=None, band_share=None):
+def visible_polygons(scene, stats=None, monitor=None, band_share=None, rows=None):
     """Polygon seen at each pixel's centre: int64 (H, W) internal index, -1 where none.
 
     ``band_share = (k, K)`` computes only the bands of screen lines numbered k, k + K, ... (the
     other pixels stay -1): K worker processes (parallel.py) share the image this way. Every band
     is computed alone, so the shares put together are the whole image's result, bit for bit.
+    ``rows = (y0, y1)`` likewise computes only the bands that hold some of those lines.
     """
     cam, polys = scene.camera, scene.polygons
     H, W = cam.height, cam.width
@@ -88,6 +89,8 @@ def visible_polygons(scene, stats=None, monitor=None, band_share=None):
     bands = _runs(per_row, PAIR_BUDGET)
     if band_share is not None:
         bands = bands[band_share[0] :: band_share[1]]
+    if rows is not None:
+        bands = [(y0, y1) for y0, y1 in bands if y0 < rows[1] and y1 > rows[0]]
     front, screen = cam.screen_vertices(polys)
     depth = _Depth(scene, front)
     tested = 0

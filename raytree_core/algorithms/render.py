@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -34,6 +35,7 @@ def render(
     cancel=None,
     workers: int = 1,
     octree_min_polygons: int = MIN_POLYGONS,
+    region=None,
     **options,
 ):
     """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
@@ -42,7 +44,9 @@ def render(
     ``cancel()`` returns True the render stops with RenderCancelled. ``workers`` > 1 grows the
     ray trees on that many worker processes (parallel.py); the image is the same. C and D build
     no octree below ``octree_min_polygons`` polygons (the brute force is faster there);
-    ``stats["search"]`` says which search ran.
+    ``stats["search"]`` says which search ran. ``region = (row0, row1, col0, col1)`` (half-open,
+    row 0 at the top) renders only those pixels of the frame, each exactly as the full render
+    has it; the rest of the image is the background, polygon id -1.
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
@@ -59,7 +63,7 @@ def render(
     if hasattr(search, "info"):
         stats.extra["octree"] = search.info()
     stats.extra["workers"] = int(workers)
-    ctx = RenderContext(scene, search, stats, monitor)
+    ctx = RenderContext(scene, search, stats, monitor, region=_check_region(scene, region))
     if workers > 1:
         from .parallel import WorkerPool
 
@@ -68,6 +72,7 @@ def render(
             image, ids = BASES[spec.base](ctx, spec, mesh, options)
     else:
         image, ids = BASES[spec.base](ctx, spec, mesh, options)
+    _blank_outside_region(ctx, image, ids)
     monitor.progress(1.0, "done")
     result_stats = stats.finish()
     if scene.warnings:
@@ -82,6 +87,35 @@ def render(
     # last (so a scene whose faces are all degenerate, every id -1, needs no special case).
     face_of = np.append(scene.polygons.face_id, -1).astype(np.int32)
     return RenderResult(image32, result_stats, face_of[ids])
+
+
+def _blank_outside_region(ctx, image, ids):
+    """Background and no polygon outside the render region (B's cells that reach into it
+    filled a few pixels more)."""
+    if ctx.region is None:
+        return
+    row0, row1, col0, col1 = ctx.region
+    outside = np.ones(ids.shape, dtype=bool)
+    outside[row0:row1, col0:col1] = False
+    image[outside], ids[outside] = ctx.scene.background, -1
+    ctx.stats.extra["region"] = [row0, row1, col0, col1]
+
+
+def _check_region(scene, region):
+    """The region as four ints within the frame, non-empty; None for the whole frame."""
+    if region is None:
+        return None
+    H, W = scene.camera.height, scene.camera.width
+    try:
+        row0, row1, col0, col1 = (operator.index(v) for v in region)
+    except (TypeError, ValueError):
+        raise ValueError(f"region must be four whole numbers, got {region!r}") from None
+    if not (0 <= row0 < row1 <= H and 0 <= col0 < col1 <= W):
+        raise ValueError(
+            f"region rows {row0}..{row1}, columns {col0}..{col1} is not a non-empty part of "
+            f"the {W} x {H} frame"
+        )
+    return (row0, row1, col0, col1)
 
 
 def _render_a(ctx, spec, mesh, options):

@@ -831,3 +831,47 @@ def reset():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     rendering.CANCEL.clear()
     engine.LAST.clear()
+
+
+# ---------------------------------------------------------------- the engine: render region
+
+
+def _set_border(scene, crop, box=(0.213, 0.777, 0.3, 0.901)):
+    """A Render Region whose edges fall between pixels and on no multiple of a mesh size."""
+    r = scene.render
+    r.use_border, r.use_crop_to_border = True, crop
+    r.border_min_x, r.border_max_x, r.border_min_y, r.border_max_y = box
+
+
+def check_render_region_gives_the_full_renders_pixels(tmp):
+    """F12 with a Render Region, cropped or not: the region's pixels are the full render's, bit
+    for bit (both read back from Blender's 32-bit EXR), for A, B and B-adaptive; where the
+    region is and how big is what Blender itself made of the border (its saved image)."""
+    scene = room()
+    runs = [("A", 4)] + [(a, 3) for a in ("B", "B_ADAPTIVE") if core_supports(a.replace("_", "-"))]
+    for algorithm, mesh in runs:
+        scene.raytree.algorithm, scene.raytree.mesh = algorithm, mesh
+        scene.render.use_border = False
+        full = _read_f12_pixels(tmp, f"full_{algorithm}.exr")  # (H, W, 4), bottom-up
+        assert full.shape == (H, W, 4) and full[..., :3].max() > 0.2, "a real picture"
+        _set_border(scene, crop=False)
+        uncropped = _read_f12_pixels(tmp, f"uncropped_{algorithm}.exr")
+        assert uncropped.shape == full.shape, uncropped.shape
+        # Blender composes the region into the frame: alpha 1 there, 0 around it.
+        ys, xs = np.nonzero(uncropped[..., 3] > 0)
+        y0, y1, x0, x1 = ys.min(), ys.max() + 1, xs.min(), xs.max() + 1
+        assert (y1 - y0, x1 - x0) != (H, W) and (uncropped[y0:y1, x0:x1, 3] == 1).all()
+        got, want = uncropped[y0:y1, x0:x1], full[y0:y1, x0:x1]
+        assert np.array_equal(got, want), (algorithm, float(np.abs(got - want).max()))
+        # The engine rendered exactly that part (its region, rows top-down).
+        assert engine.LAST["region"] == (H - y1, H - y0, x0, x1), (engine.LAST["region"], y0, x0)
+        assert engine.LAST["result"].stats["rays"]["primary"] < (y1 - y0 + 2 * mesh) * W
+        _set_border(scene, crop=True)
+        cropped = _read_f12_pixels(tmp, f"cropped_{algorithm}.exr")
+        assert cropped.shape == (y1 - y0, x1 - x0, 4), (cropped.shape, (y0, y1, x0, x1))
+        assert np.array_equal(cropped, full[y0:y1, x0:x1]), algorithm
+        assert np.array_equal(engine.LAST["image"][::-1], cropped[..., :3]), "LAST = the result"
+    scene.render.use_border = False
+
+
+CHECKS.update({n: f for n, f in sorted(globals().items()) if n.startswith("check_")})
