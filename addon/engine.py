@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 
+from . import viewport
 from .core import core
 from .props import label as algorithm_label
 from .rendering import (
@@ -90,6 +91,25 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
             self.end_result(out)
         return True
 
+    # ------------------------------------------------------------ Rendered viewport shading
+
+    def view_update(self, context, depsgraph):
+        self._viewport().scene_changed(context, depsgraph)
+
+    def view_draw(self, context, depsgraph):
+        viewport.draw(self, self._viewport(), context, depsgraph)
+
+    def _viewport(self):
+        state = getattr(self, "_view_state", None)
+        if state is None:
+            state = self._view_state = viewport.ViewportState()
+        return state
+
+    def __del__(self):
+        state = getattr(self, "_view_state", None)
+        if state is not None:
+            state.free()
+
     def _fail(self, message):
         LAST.update(status="error", message=message)
         self.report({"ERROR"}, f"RayTree: {message}")
@@ -134,6 +154,7 @@ def register():
 
 
 def unregister():
+    viewport.stop_all()
     while _added_to:
         _added_to.pop().COMPAT_ENGINES.discard("RAYTREE")
     _unregister_classes()

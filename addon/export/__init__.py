@@ -111,17 +111,18 @@ def _make_calibrated(ctx, data, radius):
     data["shading"] = "calibrated"
 
 
-def export_scene(depsgraph, warnings=None, shading=None):
+def export_scene(depsgraph, warnings=None, shading=None, camera=None):
     """The scene contract dict of ``depsgraph`` (evaluated), and the warnings met on the way.
 
     ``shading`` "calibrated" (default: the scene's ``raytree.shading`` setting where the add-on
     has one, else "paper") also writes the calibrated model's keys (calibrated_keys).
 
     Raises ExportError for a scene that cannot be rendered faithfully (no camera, orthographic
-    or panoramic camera, non-square pixels).
+    or panoramic camera, non-square pixels). ``camera`` (a contract camera dict, e.g. the 3D
+    viewport's) replaces the scene camera's.
     """
     ctx = ExportContext(depsgraph, [] if warnings is None else warnings)
-    camera = export_camera(ctx.scene)
+    camera = export_camera(ctx.scene) if camera is None else camera
     ctx.reader.read(depsgraph)
     sphere = ctx.sphere()
     lights = [light_entry(obj, m, ctx.warnings, sphere) for obj, m in ctx.reader.lamps]

@@ -874,4 +874,87 @@ def check_render_region_gives_the_full_renders_pixels(tmp):
     scene.render.use_border = False
 
 
+# ---------------------------------------------------------------- the engine: viewport
+
+
+def _fake_view(view, window, width=W, height=H):
+    """What view_update/view_draw read of the context: the view's matrices and the region's
+    size (a 3D viewport has them; background mode has no viewport to take them from)."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        region_data=SimpleNamespace(view_matrix=view, window_matrix=window),
+        region=SimpleNamespace(width=width, height=height),
+        scene=bpy.context.scene,
+    )
+
+
+def _camera_view(lens=50.0, width=W, height=H, near=0.1, far=100.0):
+    """The scene camera's view matrix and Blender's viewport projection of ``lens`` (72 mm)."""
+    view = [list(r) for r in bpy.context.scene.camera.matrix_world.inverted()]
+    half = 36.0 / lens * near
+    hx, hy = (half, half * height / width) if width >= height else (half * width / height, half)
+    proj = [
+        [near / hx, 0, 0, 0],
+        [0, near / hy, 0, 0],
+        [0, 0, -(far + near) / (far - near), -2 * far * near / (far - near)],
+        [0, 0, -1, 0],
+    ]
+    return view, proj
+
+
+def check_viewport_refines_from_coarse_b_to_a_and_restarts_on_changes():
+    """Rendered shading's job: B n=16, 8, 4, then A, in a thread; the last image is the core's A
+    of the view's camera, bit for bit; the same scene again keeps the job, a moved object or a
+    new view cancels it and starts again; an orthographic view is refused in one line."""
+    from addon import viewport
+
+    room()
+    dg = bpy.context.evaluated_depsgraph_get()
+    view, proj = _camera_view()
+    state = viewport.ViewportState()
+    try:
+        state.scene_changed(_fake_view(view, proj), dg)
+        job = state.job
+        assert job is not None and job.finished.wait(120), state.status()
+        assert job.error is None and job.done, (job.error, job.version)
+        assert job.label == "A" and state.status() == "RayTree: Algorithm A"
+        want = core.render(core.load_scene(state.data), "A").image
+        assert np.array_equal(job.image, want), "the refined image is A's"
+        assert job.image.shape == (H, W, 3) and want.max() > 0.2
+        state.scene_changed(_fake_view(view, proj), dg)
+        assert state.job is job, "an unchanged scene keeps the finished render"
+        bpy.data.objects["box"].location.x += 0.5
+        dg = bpy.context.evaluated_depsgraph_get()
+        state.scene_changed(_fake_view(view, proj), dg)
+        moved = state.job
+        assert moved is not job and state.data != job.data, "a moved object restarts"
+        turned = [row[:] for row in view]
+        turned[0][3] += 0.25
+        state.view_changed(_fake_view(turned, proj))
+        assert state.job is not moved and moved.cancelled.is_set(), "a new view restarts"
+        assert moved.finished.wait(60) and state.job.finished.wait(120)
+        assert state.data["camera"]["eye"] != job.data["camera"]["eye"]
+        ortho = [[0.2, 0, 0, 0], [0, 0.25, 0, 0], [0, 0, -0.01, 0], [0, 0, 0, 1]]
+        state.view_changed(_fake_view(view, ortho))
+        assert state.job is None and "orthographic" in state.status(), state.status()
+    finally:
+        state.free()
+    assert state not in viewport._VIEWS
+
+
+def check_viewport_cancel_stops_the_job_at_once():
+    """A restart's cancel reaches the core through its cancel callback: the job stops at the
+    next check, with (almost) no work after it, and never reaches A."""
+    from addon import viewport
+
+    room(resolution=(160, 120))
+    data = exported()
+    job = viewport.ViewJob(data, stages=(("A", None),))
+    job.cancel()
+    assert job.finished.wait(60)
+    assert job.version == 0 and job.image is None and job.error is None
+    assert job.progress_after_cancel <= 1, job.progress_after_cancel
+
+
 CHECKS.update({n: f for n, f in sorted(globals().items()) if n.startswith("check_")})
