@@ -106,9 +106,14 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
         return state
 
     def __del__(self):
+        # The viewport's job is cancelled with the engine Blender frees (shading changed, the
+        # area closed); a Blender whose RenderEngine has a __del__ of its own gets it called.
         state = getattr(self, "_view_state", None)
         if state is not None:
             state.free()
+        parent = getattr(super(), "__del__", None)
+        if parent is not None:
+            parent()
 
     def _fail(self, message):
         LAST.update(status="error", message=message)

@@ -186,7 +186,8 @@ def redraw_only():
     if time.perf_counter() - T["redraw_start"] < 2.0:
         return 0.05
     ticks = [t for t in T["ticks"] if t >= T["redraw_start"]]
-    gaps = [b - a for a, b in zip(ticks, ticks[1:], strict=False)]
+    stamps = [T["redraw_start"], *ticks, time.perf_counter()]
+    gaps = [b - a for a, b in zip(stamps, stamps[1:], strict=False)]
     say(f"longest gap of the 20 ms timer while only redrawing: {max(gaps) * 1000:.0f} ms")
     T["running"] = False
     # For the colour check: the bare image, without overlays or the camera's passepartout.
