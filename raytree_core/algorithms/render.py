@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ def render(
     workers: int = 1,
     octree_min_polygons: int = MIN_POLYGONS,
     memory_limit="auto",
+    region=None,
     **options,
 ):
     """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
@@ -43,10 +45,12 @@ def render(
     ``cancel()`` returns True the render stops with RenderCancelled. ``workers`` > 1 grows the
     ray trees on that many worker processes (parallel.py); the image is the same. C and D build
     no octree below ``octree_min_polygons`` polygons (the brute force is faster there);
-    ``stats["search"]`` says which search ran. Before anything large is allocated, the memory
-    the render needs is estimated (limits.check_memory) and ResourceError raised when it is over
-    ``memory_limit`` (bytes, None for no limit; "auto": RAYTREE_MEMORY_LIMIT or the memory the
-    machine has available).
+    ``stats["search"]`` says which search ran. ``region = (row0, row1, col0, col1)`` (half-open,
+    row 0 at the top) renders only those pixels of the frame, each exactly as the full render
+    has it; the rest of the image is the background, polygon id -1. Before anything large is
+    allocated, the memory the render needs is estimated (limits.check_memory) and ResourceError
+    raised when it is over ``memory_limit`` (bytes, None for no limit; "auto":
+    RAYTREE_MEMORY_LIMIT or the memory the machine has available).
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
@@ -56,26 +60,37 @@ def render(
         isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1
     ):
         raise ValueError(f"mesh size must be a whole number >= 1, got {mesh!r}")
+    region = _check_region(scene, region)
     octree = spec.search == "octree" and len(scene.polygons) >= octree_min_polygons
     check_memory(scene, workers, octree, memory_limit)
-    monitor = Monitor(progress, cancel)
     stats = RenderStats(scene, algorithm)
     search = SEARCHES[spec.search](scene.polygons, octree_min_polygons)
     stats.extra["search"] = search.name
     if hasattr(search, "info"):
         stats.extra["octree"] = search.info()
     stats.extra["workers"] = int(workers)
-    ctx = RenderContext(scene, search, stats, monitor)
-    if workers > 1:
-        from .parallel import WorkerPool
+    ctx = RenderContext(scene, search, stats, Monitor(progress, cancel), region=region)
+    image, ids = _run(ctx, spec, mesh, workers, options)
+    _blank_outside_region(ctx, image, ids)
+    ctx.monitor.progress(1.0, "done")
+    return _result(ctx, image, ids)
 
-        with WorkerPool(scene, search, int(workers)) as pool:
-            ctx.pool = pool
-            image, ids = BASES[spec.base](ctx, spec, mesh, options)
-    else:
-        image, ids = BASES[spec.base](ctx, spec, mesh, options)
-    monitor.progress(1.0, "done")
-    result_stats = stats.finish()
+
+def _run(ctx, spec, mesh, workers, options):
+    """The image and polygon ids of the algorithm's base, on worker processes if asked."""
+    if workers == 1:
+        return BASES[spec.base](ctx, spec, mesh, options)
+    from .parallel import WorkerPool
+
+    with WorkerPool(ctx.scene, ctx.search, workers) as pool:
+        ctx.pool = pool
+        return BASES[spec.base](ctx, spec, mesh, options)
+
+
+def _result(ctx, image, ids) -> RenderResult:
+    """The float32 image, the finished stats and the polygon ids in the input's numbering."""
+    scene = ctx.scene
+    result_stats = ctx.stats.finish()
     if scene.warnings:
         result_stats["warnings"] = list(scene.warnings)
     with np.errstate(over="ignore"):  # values beyond float32 are counted just below
@@ -88,6 +103,35 @@ def render(
     # last (so a scene whose faces are all degenerate, every id -1, needs no special case).
     face_of = np.append(scene.polygons.face_id, -1).astype(np.int32)
     return RenderResult(image32, result_stats, face_of[ids])
+
+
+def _blank_outside_region(ctx, image, ids):
+    """Background and no polygon outside the render region (B's cells that reach into it
+    filled a few pixels more)."""
+    if ctx.region is None:
+        return
+    row0, row1, col0, col1 = ctx.region
+    outside = np.ones(ids.shape, dtype=bool)
+    outside[row0:row1, col0:col1] = False
+    image[outside], ids[outside] = ctx.scene.background, -1
+    ctx.stats.extra["region"] = [row0, row1, col0, col1]
+
+
+def _check_region(scene, region):
+    """The region as four ints within the frame, non-empty; None for the whole frame."""
+    if region is None:
+        return None
+    H, W = scene.camera.height, scene.camera.width
+    try:
+        row0, row1, col0, col1 = (operator.index(v) for v in region)
+    except (TypeError, ValueError):
+        raise ValueError(f"region must be four whole numbers, got {region!r}") from None
+    if not (0 <= row0 < row1 <= H and 0 <= col0 < col1 <= W):
+        raise ValueError(
+            f"region rows {row0}..{row1}, columns {col0}..{col1} is not a non-empty part of "
+            f"the {W} x {H} frame"
+        )
+    return (row0, row1, col0, col1)
 
 
 def _render_a(ctx, spec, mesh, options):
