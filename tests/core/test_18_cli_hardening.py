@@ -192,9 +192,12 @@ def test_05_a_full_disk_while_writing_stats_keeps_the_image_and_the_old_stats(
 
 
 def _slow_scene(tmp_path):
-    """A render that lasts seconds (room.json at 480x360, several chunks of ray trees)."""
+    """A render that lasts far longer than the first progress line on any machine: room.json
+    at 480x360 (several chunks of ray trees) with its lights repeated to 300, so that every hit
+    casts a hundred times the shadow rays (the test stops it at its first progress line)."""
     data = json.loads((ROOT / "blend_samples" / "room.json").read_text())
     data["camera"].update(width=480, height=360)
+    data["lights"] = (data["lights"] * 300)[:300]
     return write_scene(tmp_path, data)
 
 
