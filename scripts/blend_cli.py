@@ -12,6 +12,22 @@ import argparse
 import os
 import sys
 
+LINE_LIMIT = 200  # the longest error line, as the core's (raytree_core/errors.py)
+
+
+def one_line(text, limit=LINE_LIMIT):
+    """``text`` as one printable line of at most ``limit`` characters (escapes shown)."""
+    text = " ".join(str(text).split())
+    if not text.isprintable():
+        text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in text)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def shown_path(path, limit=60):
+    """A path as a message shows it: its end (the file's name) kept when it is long."""
+    path = str(path)
+    return path if len(path) <= limit else "..." + path[-(limit - 3) :]
+
 
 class BadInput(Exception):
     """Bad input or a failed run: one line on stderr, no traceback, exit status 2."""
@@ -44,12 +60,17 @@ def blend_given_to_blender():
 
 def arguments(parse):
     """(parsed arguments, the .blend path): from after ``--`` and blender's own arguments when
-    run by the executable, from the command line with the bpy module; the file must exist."""
+    run by the executable, from the command line with the bpy module; the file must exist.
+
+    Run by the executable, the .blend is either Blender's (before ``--python``: Blender has
+    read it, or quit with status 1 before any script runs when it could not) or the script's
+    (after ``--``: the script checks and opens it, so a bad file is one line, exit 2)."""
     if in_blender_binary():
         args = parse(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else [])
-        if args.blend:
-            raise BadInput("give the .blend to blender, before --python")
         blend = blend_given_to_blender()
+        if args.blend and blend:
+            raise BadInput("give the .blend once: to blender, or after --")
+        blend = blend or args.blend
     else:
         args = parse(sys.argv[1:])
         blend = args.blend
@@ -60,8 +81,23 @@ def arguments(parse):
     return args, blend
 
 
+def check_blend(blend, running=None):
+    """BadInput naming ``blend`` unless it is a whole .blend that Blender of file version
+    ``running`` reads (blend_header.py); the saving Blender's version, e.g. "3.4"."""
+    import blend_header
+
+    try:
+        return blend_header.check(blend, running)
+    except blend_header.BlendFileError as exc:
+        raise BadInput(f"{shown_path(blend)}: {exc}") from None
+
+
 def open_blend(bpy, blend):
-    """Opens ``blend`` in the bpy module (the executable has opened it already)."""
+    """Checks ``blend`` against this Blender and opens it (unless Blender opened it already)."""
+    if bpy.data.filepath and os.path.samefile(bpy.data.filepath, blend):
+        return
+    major, minor, sub = bpy.app.version_file
+    check_blend(blend, (major * 100 + minor, sub))
     try:
         bpy.ops.wm.open_mainfile(filepath=os.path.abspath(blend))
     except RuntimeError as exc:
@@ -73,10 +109,14 @@ def run(main, prog):
     try:
         code = main()
     except BadInput as exc:
-        print(f"{prog}: error: {exc}", file=sys.stderr)
+        print(one_line(f"{prog}: error: {exc}"), file=sys.stderr)
         code = 2
     except OSError as exc:
-        print(f"{prog}: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        where = shown_path(exc.filename or "")
+        print(one_line(f"{prog}: error: {where}: {exc.strerror or exc}"), file=sys.stderr)
         code = 2
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted", file=sys.stderr)
+        code = 130
     sys.stdout.flush()
     sys.exit(code)

@@ -16,7 +16,7 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # blender --python adds nothing
-from blend_cli import BadInput, arguments, in_blender_binary, open_blend, parser, run  # noqa: E402
+from blend_cli import BadInput, arguments, open_blend, parser, run  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROG = "compare_cycles"
@@ -42,8 +42,7 @@ def main():
 
     import bpy
 
-    if not in_blender_binary():
-        open_blend(bpy, blend)
+    open_blend(bpy, blend)
     if REPO not in sys.path:
         sys.path.insert(0, REPO)
     import addon

@@ -1,15 +1,26 @@
 """Render a .blend with the RayTree add-on, headless, with the core's command-line flags.
 
-    blender -b scene.blend --python scripts/render_blend.py -- --algorithm B --mesh 4 \
-        --out out.png [--workers 2] [--stats stats.json] [--aov-polygon ids.npy]
+    python scripts/render_blend.py --blender /usr/bin/blender scene.blend --algorithm B \
+        --mesh 4 --out out.png [--workers 2] [--stats stats.json] [--aov-polygon ids.npy]
     python scripts/render_blend.py scene.blend --algorithm B --mesh 4 --out out.png   # bpy module
+    blender -b --python scripts/render_blend.py -- scene.blend --out out.png   # the script opens it
+    blender -b scene.blend --python scripts/render_blend.py -- --out out.png   # Blender opens it
 
 The render goes through the RayTree render engine exactly as F12 does (Blender's render
 depsgraph: render visibility, render modifier levels), with the algorithm and mesh size given
 here instead of the ones saved in the file; the .blend itself is never saved. IMAGE by its
-extension: .png (8-bit, sRGB-encoded) or .npy (float32 linear, row 0 at the top), written by the
-core's writers. Exit status: 0 on success, 2 for bad input (one line on stderr, no traceback, no
-file written), 1 for a cancelled or failed render.
+extension: .png is written by Blender with the scene's colour management (view transform,
+look, exposure, gamma: what F12's saved image holds), .npy is the raw float32 linear data, row
+0 at the top. The image is the engine's result, whatever its size (a render region with crop
+gives the region's pixels).
+
+Before Blender reads the .blend the file is checked (scripts/blend_header.py): not a .blend,
+cut short, or needing a newer Blender is one line. Blender given the .blend itself (the last
+form) reads it before any script runs, and quits with status 1 and its own message on stdout
+when it cannot: the other forms avoid that.
+
+Exit status: 0 on success, 2 for bad input (one line on stderr, no traceback, no file
+written), 1 for a cancelled or failed render (out of memory, a worker that died), 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -19,10 +30,23 @@ import os
 import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))  # blender --python adds nothing
-from blend_cli import BadInput, arguments, in_blender_binary, open_blend, parser, run  # noqa: E402
+from blend_cli import (  # noqa: E402
+    LINE_LIMIT,
+    BadInput,
+    arguments,
+    one_line,
+    open_blend,
+    parser,
+    run,
+    shown_path,
+)
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROG = "render_blend"
+
+
+class RenderFailed(Exception):
+    """The render itself failed (not the input): one line, exit status 1."""
 
 
 def parse(argv):
@@ -34,6 +58,7 @@ def parse(argv):
     p.add_argument("--out", "-o", required=True, help="image: .png or .npy")
     p.add_argument("--stats", help="write the render's statistics as JSON")
     p.add_argument("--aov-polygon", help="write the polygon id seen at each pixel (.npy)")
+    p.add_argument("--blender", help="run this Blender executable on the .blend (launcher)")
     return p.parse_args(argv)
 
 
@@ -66,19 +91,19 @@ def checked_arguments():
 
 
 def render(args, blend):
-    """Register the add-on, open ``blend`` (bpy module), render it as F12 does: engine.LAST."""
+    """Register the add-on, open ``blend`` (unless Blender did), render it as F12 does; the
+    engine's record of it (engine.LAST), with ``bad_input`` telling an export failure apart."""
     import bpy
 
     import addon
-    from addon import engine
+    from addon import engine, rendering
     from addon.props import ENUM_ALGORITHM
 
-    # Registered before the file is opened (bpy module), so Blender finds the file's engine.
+    # Registered before the file is opened, so Blender finds the file's engine.
     addon.register()
     try:
-        if not in_blender_binary():
-            open_blend(bpy, blend)
-        if os.path.abspath(bpy.data.filepath) != os.path.abspath(blend):
+        open_blend(bpy, blend)
+        if not bpy.data.filepath or not os.path.samefile(bpy.data.filepath, blend):
             raise BadInput(f"{blend}: Blender could not open it")
         scene = bpy.context.scene
         scene.render.engine = "RAYTREE"
@@ -90,39 +115,122 @@ def render(args, blend):
         except RuntimeError as exc:  # Blender 5 raises the engine's ERROR report; LAST has it
             if engine.LAST.get("status") != "error":
                 engine.LAST.update(status="error", message=str(exc).strip().splitlines()[-1])
-        return dict(engine.LAST)
+        last = dict(engine.LAST)
+        if last.get("status") == "error":
+            # The engine reports export and render failures alike: exporting again tells
+            # them apart (bad input fails to export; a render that failed exports fine).
+            try:
+                rendering.prepare(bpy.context.evaluated_depsgraph_get(), [])
+                last["bad_input"] = False
+            except rendering.RenderFailed:
+                last["bad_input"] = True
+        return last
     finally:
         addon.unregister()
 
 
-def main():
-    args, blend = checked_arguments()
-    import bpy  # noqa: F401  first: the bpy module puts Blender's own modules on sys.path
+def failure_line(blend, message):
+    """The one line of a render that failed (at most LINE_LIMIT characters with the program's
+    prefix): what ran out, and what to try."""
+    name = shown_path(blend)
+    budget = LINE_LIMIT - len(f"{PROG}: error: {name}: ")
+    lowered = message.lower()
+    if "memory" in lowered or "unable to allocate" in lowered or not message.strip():
+        hint = "; try a lower resolution %, a smaller Tree Depth or fewer Workers"
+        head = "the render ran out of memory ("
+        what = one_line(message or "MemoryError", budget - len(head) - len(hint) - 1)
+        return f"{name}: {head}{what}){hint}"
+    head = "the render failed: "
+    return f"{name}: {head}{one_line(message, budget - len(head))}"
 
-    if REPO not in sys.path:
-        sys.path.insert(0, REPO)
-    from addon.core import imageio, table
 
-    if args.algorithm not in table.NAMES:
-        names = ", ".join(table.NAMES)
-        raise BadInput(f"--algorithm: unknown '{args.algorithm}' (one of {names})")
-    last = render(args, blend)
-    if last.get("status") == "error":
-        raise BadInput(f"{blend}: {last['message']}")
-    if last.get("status") != "ok":
-        print(f"{PROG}: {blend}: the render was {last.get('status') or 'not run'}", file=sys.stderr)
-        return 1
-    result = last["result"]
-    for text in last.get("warnings", []):
-        print(f"{PROG}: warning: {text}", file=sys.stderr)
-    imageio.write_image(args.out, result.image)
+def write_png(path, image):
+    """``image`` (H, W, 3) linear, row 0 at the top, saved by Blender as F12's output is: the
+    pixels in a float image, ``save_render`` with the scene (view transform, look, exposure,
+    gamma, dither, the scene's PNG settings). Blender writes into a private temporary folder;
+    the bytes then reach ``path`` whole or not at all (the core's writer)."""
+    import shutil
+    import tempfile
+
+    import bpy
+
+    from addon.core import imageio
+    from addon.rendering import to_rgba_bottom_up
+
+    h, w = image.shape[:2]
+    scene = bpy.context.scene
+    settings = scene.render.image_settings
+    old_format = settings.file_format
+    folder = tempfile.mkdtemp(prefix="render_blend-")
+    img = bpy.data.images.new("render_blend output", w, h, alpha=True, float_buffer=True)
+    try:
+        img.pixels.foreach_set(to_rgba_bottom_up(image).ravel())
+        settings.file_format = "PNG"  # as `blender -F PNG` does; put back below
+        tmp = os.path.join(folder, "out.png")
+        img.save_render(tmp, scene=scene)
+        with open(tmp, "rb") as fh:
+            data = fh.read()
+    finally:
+        settings.file_format = old_format
+        bpy.data.images.remove(img)
+        shutil.rmtree(folder, ignore_errors=True)
+    imageio.write_bytes(path, data)
+
+
+def write_outputs(args, result):
+    """The engine's result, at the size the engine produced it (never the scene's frame)."""
+    from addon.core import imageio
+
+    if args.out.lower().endswith(".png"):
+        write_png(args.out, result.image)
+    else:
+        imageio.write_array(args.out, result.image.astype("float32"))
     if args.aov_polygon:
         imageio.write_array(args.aov_polygon, result.polygon_ids)
     if args.stats:
         text = json.dumps(result.stats, indent=2, default=float) + "\n"
         imageio.write_bytes(args.stats, text.encode("utf-8"))
+
+
+def render_main():
+    args, blend = checked_arguments()
+    if args.blender:
+        raise BadInput("--blender: only outside Blender (it starts Blender)")
+    import bpy  # noqa: F401  first: the bpy module puts Blender's own modules on sys.path
+
+    if REPO not in sys.path:
+        sys.path.insert(0, REPO)
+    from addon.core import table
+
+    if args.algorithm not in table.NAMES:
+        names = ", ".join(table.NAMES)
+        raise BadInput(f"--algorithm: unknown '{args.algorithm}' (one of {names})")
+    last = render(args, blend)
+    for text in last.get("warnings", []):
+        print(f"{PROG}: warning: {text}", file=sys.stderr)
+    if last.get("status") == "error":
+        if last["bad_input"]:
+            raise BadInput(f"{shown_path(blend)}: {last['message']}")
+        raise RenderFailed(failure_line(blend, last["message"]))
+    if last.get("status") != "ok":
+        print(f"{PROG}: {blend}: the render was {last.get('status') or 'not run'}", file=sys.stderr)
+        return 1
+    write_outputs(args, last["result"])
     print(f"{PROG}: wrote {args.out}", file=sys.stderr)
     return 0
+
+
+def main():
+    launcher = any(a == "--blender" or a.startswith("--blender=") for a in sys.argv)
+    try:
+        if launcher and "--python" not in sys.argv:
+            import blend_launch
+
+            return blend_launch.launch(PROG, parse, checked_arguments)
+        return render_main()
+    except RenderFailed as exc:
+        print(one_line(f"{PROG}: error: {exc}"), file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

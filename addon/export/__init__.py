@@ -23,6 +23,7 @@ from ..mapping import (
     scene_sphere,
 )
 from .camera import export_camera
+from .libraries import missing_library_warnings
 from .lights import calibrated_light, light_entry, world_radiance
 from .materials import DEFAULT_MATERIAL_NAME, MaterialTable, calibrated_material, material_to_paper
 from .meshes import GEOMETRY_TYPES, MeshReader
@@ -118,9 +119,12 @@ def export_scene(depsgraph, warnings=None, shading=None):
     has one, else "paper") also writes the calibrated model's keys (calibrated_keys).
 
     Raises ExportError for a scene that cannot be rendered faithfully (no camera, orthographic
-    or panoramic camera, non-square pixels).
+    or panoramic camera, non-square pixels, a vertex that is not a finite number). A linked
+    library that Blender could not read is a warning (libraries.py).
     """
     ctx = ExportContext(depsgraph, [] if warnings is None else warnings)
+    # First: a render that lacks what a missing library held must say so before anything else.
+    ctx.warnings.extend(missing_library_warnings())
     camera = export_camera(ctx.scene)
     ctx.reader.read(depsgraph)
     sphere = ctx.sphere()

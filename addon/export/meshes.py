@@ -8,7 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mapping import face_lists, matrix4, to_world
+from ..mapping import ExportError, face_lists, matrix4, to_world
+from .libraries import quoted
 
 # Types whose evaluated objects can give a mesh through to_mesh(): curves, text and surfaces are
 # rendered by Blender as their tessellated mesh, so RayTree does the same.
@@ -36,6 +37,23 @@ def _mesh_arrays(obj):
         return co.reshape(-1, 3).astype(np.float64), corners, starts, totals, mats
     finally:
         obj.to_mesh_clear()
+
+
+def check_finite(co, world, inst, obj):
+    """Raises ExportError naming the Blender object and the vertex (its index in Blender's
+    evaluated mesh) of the first coordinate that is NaN or infinite, in the object or once in
+    world space: the core would otherwise see an anonymous ``meshes[k].vertices[i]``."""
+    finite = np.isfinite(world).all(axis=1)
+    if finite.all():
+        return
+    index = int(np.flatnonzero(~finite)[0])
+    where = f"object {quoted(obj.name)}"
+    if inst.is_instance and inst.parent is not None:
+        where += f" (instanced by {quoted(inst.parent.name)})"
+    values = ", ".join(f"{v:g}" for v in co[index])
+    if np.isfinite(co[index]).all():  # the object's transform overflowed it
+        raise ExportError(f"{where}, vertex {index}: ({values}) is beyond float64 in world space")
+    raise ExportError(f"{where}, vertex {index}: not a finite number ({values})")
 
 
 def _visible(instance):
@@ -101,7 +119,9 @@ class MeshReader:
         if self._cache[key] is None:
             return
         co, faces, per_face = self._cache[key]
-        world = to_world(co, matrix)
+        with np.errstate(over="ignore", invalid="ignore"):  # reported by check_finite
+            world = to_world(co, matrix)
+        check_finite(co, world, inst, obj)
         if len(world):
             self.lo = np.minimum(self.lo, world.min(axis=0))
             self.hi = np.maximum(self.hi, world.max(axis=0))
