@@ -39,11 +39,12 @@ def _mesh_arrays(obj):
         obj.to_mesh_clear()
 
 
-def check_finite(co, world, inst, obj):
+def check_finite(co, inst, obj):
     """Raises ExportError naming the Blender object and the vertex (its index in Blender's
-    evaluated mesh) of the first coordinate that is NaN or infinite, in the object or once in
-    world space: the core would otherwise see an anonymous ``meshes[k].vertices[i]``."""
-    finite = np.isfinite(world).all(axis=1)
+    evaluated mesh) of the first coordinate that is NaN or infinite: the core would otherwise
+    see an anonymous ``meshes[k].vertices[i]``. (Blender's float32 coordinates and transforms
+    cannot overflow float64 in world space, so the object's own coordinates are checked.)"""
+    finite = np.isfinite(co).all(axis=1)
     if finite.all():
         return
     index = int(np.flatnonzero(~finite)[0])
@@ -51,8 +52,6 @@ def check_finite(co, world, inst, obj):
     if inst.is_instance and inst.parent is not None:
         where += f" (instanced by {quoted(inst.parent.name)})"
     values = ", ".join(f"{v:g}" for v in co[index])
-    if np.isfinite(co[index]).all():  # the object's transform overflowed it
-        raise ExportError(f"{where}, vertex {index}: ({values}) is beyond float64 in world space")
     raise ExportError(f"{where}, vertex {index}: not a finite number ({values})")
 
 
@@ -119,9 +118,8 @@ class MeshReader:
         if self._cache[key] is None:
             return
         co, faces, per_face = self._cache[key]
-        with np.errstate(over="ignore", invalid="ignore"):  # reported by check_finite
-            world = to_world(co, matrix)
-        check_finite(co, world, inst, obj)
+        check_finite(co, inst, obj)
+        world = to_world(co, matrix)
         if len(world):
             self.lo = np.minimum(self.lo, world.min(axis=0))
             self.hi = np.maximum(self.hi, world.max(axis=0))

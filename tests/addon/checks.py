@@ -831,3 +831,115 @@ def reset():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     rendering.CANCEL.clear()
     engine.LAST.clear()
+
+
+# ---------------------------------------------------------------- what comes in from a .blend
+
+
+def check_missing_library_is_an_export_warning(tmp):
+    """A mesh linked from a library that is then deleted: Blender opens the file with an
+    empty placeholder; the export (and F12's report) names the library and the object."""
+    lib, main = os.path.join(tmp, "lib.blend"), os.path.join(tmp, "main.blend")
+    add_mesh("LibCube", *cube_data(1.0))
+    bpy.ops.wm.save_as_mainfile(filepath=lib)
+    reset()
+    room()
+    with bpy.data.libraries.load(lib, link=True, relative=True) as (_, into):
+        into.objects = ["LibCube"]
+    for obj in into.objects:
+        bpy.context.scene.collection.objects.link(obj)
+    bpy.ops.wm.save_as_mainfile(filepath=main)
+    os.remove(lib)
+    bpy.ops.wm.open_mainfile(filepath=main)
+    warnings = []
+    data = exported(warnings)
+    assert not any(m["name"] == "LibCube" for m in data["meshes"]), "a placeholder has no mesh"
+    found = [w for w in warnings if "library 'lib.blend'" in w and "is missing" in w]
+    assert len(found) == 1 and "object 'LibCube'" in found[0], warnings
+    bpy.context.scene.render.engine = "RAYTREE"
+    bpy.ops.render.render()
+    assert engine.LAST.get("status") == "ok", engine.LAST
+    assert found[0] in engine.LAST["warnings"], engine.LAST["warnings"]
+
+
+def check_nan_vertex_names_the_object_and_vertex():
+    room()
+    box = bpy.data.objects["box"]
+    box.data.vertices[6].co = (0.5, float("nan"), 0.5)  # 3.4 clamps an infinity to FLT_MAX
+    box.data.update()  # Blender 3.4 does not tag the mesh for a new evaluation by itself
+    try:
+        exported()
+    except export.ExportError as exc:
+        assert str(exc).startswith("object 'box', vertex 6: not a finite number"), str(exc)
+    else:
+        raise AssertionError("a NaN vertex was exported")
+
+
+def _render_blend_module():
+    import sys
+
+    scripts = os.path.join(REPO, "scripts")
+    if scripts not in sys.path:
+        sys.path.insert(0, scripts)
+    import render_blend
+
+    return render_blend
+
+
+def _png_size_and_pixels(path):
+    img = bpy.data.images.load(path)
+    try:
+        w, h = img.size
+        px = np.empty(w * h * 4, dtype=np.float32)
+        img.pixels.foreach_get(px)  # a byte image: the stored bytes / 255
+    finally:
+        bpy.data.images.remove(img)
+    return (w, h), px.reshape(h, w, 4)[::-1, :, :3]
+
+
+def check_render_blend_writes_the_engine_result_at_its_size(tmp):
+    """scripts/render_blend.py's PNG writer keeps the size of the image it is given (the
+    engine's result, e.g. a cropped render region), never the scene's frame, and changes no
+    setting of the scene."""
+    room()
+    scene = bpy.context.scene
+    scene.view_settings.view_transform = "Standard"
+    before = (scene.render.image_settings.file_format, len(bpy.data.images))
+    scene.render.image_settings.file_format = "JPEG"
+    image = np.linspace(0.0, 1.0, 11 * 17 * 3).reshape(11, 17, 3)
+    path = os.path.join(tmp, "odd.png")
+    _render_blend_module().write_png(path, image)
+    assert scene.render.image_settings.file_format == "JPEG"
+    assert len(bpy.data.images) == before[1], "the writer's image is removed"
+    size, pixels = _png_size_and_pixels(path)
+    assert size == (17, 11), size
+    from addon.core import imageio
+
+    expected = imageio.to_8bit(image) / 255.0  # the Standard view transform: plain sRGB
+    assert np.abs(pixels - expected).max() <= 1.01 / 255, np.abs(pixels - expected).max()
+    assert not [n for n in os.listdir(tmp) if n != "odd.png"], os.listdir(tmp)
+
+
+def check_render_blend_writes_a_cropped_region_as_the_engine_renders_it(tmp):
+    room()
+    scene = bpy.context.scene
+    scene.render.engine = "RAYTREE"
+    scene.render.use_border, scene.render.use_crop_to_border = True, True
+    scene.render.border_min_x, scene.render.border_max_x = 0.25, 0.75
+    scene.render.border_min_y, scene.render.border_max_y = 0.5, 1.0
+    try:
+        bpy.ops.render.render()
+    except RuntimeError:
+        pass
+    result = engine.LAST.get("result")
+    if engine.LAST.get("status") != "ok" or result.image.shape[:2] == (H, W):
+        raise Skip("the engine does not render a cropped render region (F12's part)")
+    image = result.image
+    path = os.path.join(tmp, "crop.png")
+    _render_blend_module().write_png(path, image)
+    size, _ = _png_size_and_pixels(path)
+    assert size == (image.shape[1], image.shape[0]), (size, image.shape)
+    assert size == (W // 2, H // 2), size
+
+
+CHECKS.update({name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")})
