@@ -262,33 +262,31 @@ def f12_png(lane, blend, folder):
     return read_png(path)
 
 
-def test_png_has_the_view_transform_of_f12_and_npy_stays_linear(lane, tmp_path):
+def png_and_plain(lane, blend, tmp_path):
+    """render_blend.py's PNG of ``blend`` and its .npy, sRGB-encoded by the core (8-bit)."""
     from raytree_core.io import imageio
 
-    blend = lane.blend("scene.blend")
     png, npy = tmp_path / "out.png", tmp_path / "out.npy"
     for path in (png, npy):
         proc = lane.run(blend, "--out", str(path))
         assert proc.returncode == 0, proc.stderr[-2000:]
-    ours, f12 = read_png(png), f12_png(lane, blend, str(tmp_path))
+    return read_png(png), imageio.to_8bit(np.load(npy)).astype(int)
+
+
+def test_png_has_the_view_transform_of_f12_and_npy_stays_linear(lane, tmp_path):
+    blend = lane.blend("scene.blend")
+    ours, plain = png_and_plain(lane, blend, tmp_path)
+    f12 = f12_png(lane, blend, str(tmp_path))
     assert ours.shape == f12.shape, (ours.shape, f12.shape)
     assert np.abs(ours - f12).max() <= 1, np.abs(ours - f12).max()
     # The default view transform (Filmic in 3.4, AgX in 5.0) is far from plain sRGB: the
     # .npy, linear, sRGB-encoded, is not the PNG.
-    plain = imageio.to_8bit(np.load(npy)).astype(int)
     assert np.abs(plain - ours).mean() > 5, np.abs(plain - ours).mean()
 
 
 def test_standard_view_transform_is_plain_srgb(lane, tmp_path):
-    from raytree_core.io import imageio
-
-    blend = lane.blend("standard.blend")
-    png, npy = tmp_path / "out.png", tmp_path / "out.npy"
-    for path in (png, npy):
-        proc = lane.run(blend, "--out", str(path))
-        assert proc.returncode == 0, proc.stderr[-2000:]
-    plain = imageio.to_8bit(np.load(npy)).astype(int)
-    assert np.abs(plain - read_png(png)).max() <= 1
+    ours, plain = png_and_plain(lane, lane.blend("standard.blend"), tmp_path)
+    assert np.abs(plain - ours).max() <= 1, np.abs(plain - ours).max()
 
 
 # ---------------------------------------------------------------- the header check alone
