@@ -58,18 +58,19 @@ def blend_given_to_blender():
     return blends[0] if blends else None
 
 
-def arguments(parse):
+def arguments(parse, script_opens=False):
     """(parsed arguments, the .blend path): from after ``--`` and blender's own arguments when
     run by the executable, from the command line with the bpy module; the file must exist.
 
     Run by the executable, the .blend is either Blender's (before ``--python``: Blender has
     read it, or quit with status 1 before any script runs when it could not) or the script's
-    (after ``--``: the script checks and opens it, so a bad file is one line, exit 2)."""
+    (after ``--``, where ``script_opens``: the script checks and opens it, so a bad file is one
+    line, exit 2)."""
     if in_blender_binary():
         args = parse(sys.argv[sys.argv.index("--") + 1 :] if "--" in sys.argv else [])
         blend = blend_given_to_blender()
-        if args.blend and blend:
-            raise BadInput("give the .blend once: to blender, or after --")
+        if args.blend and (blend or not script_opens):
+            raise BadInput("give the .blend to blender, before --python")
         blend = blend or args.blend
     else:
         args = parse(sys.argv[1:])

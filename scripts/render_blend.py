@@ -77,7 +77,7 @@ def check_writable(path, what, extensions):
 
 def checked_arguments():
     """The command line and the .blend, checked before Blender loads anything."""
-    args, blend = arguments(parse)
+    args, blend = arguments(parse, script_opens=True)
     if not 2 <= args.mesh <= 64:  # the panel's Mesh Size range; n = 1 would be A's ray per pixel
         raise BadInput(f"--mesh: must be 2 to 64, got {args.mesh}")
     if not 1 <= args.workers <= 64:  # the panel's Workers range

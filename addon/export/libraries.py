@@ -19,10 +19,13 @@ LINKED_KINDS = ("objects", "collections", "meshes", "materials", "lights", "came
 NAMES_SHOWN = 3  # a library of 500 objects gives one readable line
 
 
-def quoted(name, limit=40):
-    """A Blender name as a message shows it: in quotes, printable, at most ``limit`` chars."""
+def quoted(name, limit=40, keep_end=False):
+    """A Blender name as a message shows it: in quotes, printable, at most ``limit`` chars
+    (a path keeps its end, the file's name)."""
     text = "".join(c if c.isprintable() else ascii(c)[1:-1] for c in str(name))
-    return "'" + (text if len(text) <= limit else text[: limit - 3] + "...") + "'"
+    if len(text) > limit:
+        text = "..." + text[3 - limit :] if keep_end else text[: limit - 3] + "..."
+    return "'" + text + "'"
 
 
 def library_path(lib):
@@ -52,8 +55,9 @@ def _line(lib, found, whole_library):
         f" and {len(found) - NAMES_SHOWN} more" if len(found) > NAMES_SHOWN else ""
     )
     if whole_library:
-        head = f"library {quoted(lib.name)} ({quoted(library_path(lib), 80)}) is missing"
-        what = f"{shown} not rendered" if found else "nothing linked from it is rendered"
+        path = quoted(library_path(lib), 80, keep_end=True)
+        head = f"library {quoted(lib.name)} ({path}) is missing"
+        what = f"{shown} not rendered" if found else "what is linked from it is not rendered"
     else:
         head = f"library {quoted(lib.name)} lacks what the file links from it"
         what = f"{shown} not rendered"
