@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..mapping import face_lists, matrix4, to_world
+from ..mapping import ExportError, face_lists, matrix4, to_world
 from . import normals as corner
+from .libraries import quoted
 
 # Types whose evaluated objects can give a mesh through to_mesh(): curves, text and surfaces are
 # rendered by Blender as their tessellated mesh, so RayTree does the same.
@@ -39,6 +40,22 @@ def _mesh_arrays(obj):
         return co.reshape(-1, 3).astype(np.float64), corners, starts, totals, mats, normals
     finally:
         obj.to_mesh_clear()
+
+
+def check_finite(co, inst, obj):
+    """Raises ExportError naming the Blender object and the vertex (its index in Blender's
+    evaluated mesh) of the first coordinate that is NaN or infinite: the core would otherwise
+    see an anonymous ``meshes[k].vertices[i]``. (Blender's float32 coordinates and transforms
+    cannot overflow float64 in world space, so the object's own coordinates are checked.)"""
+    finite = np.isfinite(co).all(axis=1)
+    if finite.all():
+        return
+    index = int(np.flatnonzero(~finite)[0])
+    where = f"object {quoted(obj.name)}"
+    if inst.is_instance and inst.parent is not None:
+        where += f" (instanced by {quoted(inst.parent.name)})"
+    values = ", ".join(f"{v:g}" for v in co[index])
+    raise ExportError(f"{where}, vertex {index}: not a finite number ({values})")
 
 
 def _visible(instance):
@@ -104,6 +121,7 @@ class MeshReader:
         if self._cache[key] is None:
             return
         co, faces, per_face, normals = self._cache[key]
+        check_finite(co, inst, obj)
         world = to_world(co, matrix)
         if len(world):
             self.lo = np.minimum(self.lo, world.min(axis=0))
