@@ -107,7 +107,10 @@ def trace(ctx, rays: Rays, poly: np.ndarray, t: np.ndarray):
             np.add.at(parent.colour, child.parent, add)
             sig = np.zeros(len(parent.poly), dtype=np.uint64)
             np.add.at(sig, child.parent, _mix(child.signature, child.kind))
-            parent.signature = _mix(parent.signature, sig)
+            # Only nodes with children take their hash, so that a root's signature is its own
+            # tree's, whatever else its batch holds (a tile on a worker, a chunk here).
+            has = np.unique(child.parent)
+            parent.signature[has] = _mix(parent.signature[has], sig[has])
     return levels[0].colour, levels[0].signature
 
 
