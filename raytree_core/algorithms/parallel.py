@@ -37,21 +37,35 @@ Design:
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing as mp
 import os
+import queue
 import shutil
+import signal
 import sys
+import threading
+import time
 import types
+from collections import deque
 from multiprocessing.connection import wait
 
 import numpy as np
 
-from ..errors import RenderCancelled, WorkerError
+from ..errors import WorkerError
 from ..geometry.rays import Rays
 
 POLL_SECONDS = 0.05  # how often cancel() is polled while the workers run
 TILES_PER_WORKER = 16
 MIN_TILE = 1024  # roots
+PRIMARY_SHARES_PER_WORKER = 4  # tasks of primary visibility per worker
+AHEAD = 2  # tasks handed to a worker at once: the next one is there when it finishes one
+HEARTBEAT_SECONDS = 0.5  # a worker tells the caller it runs, this often
+NO_PROGRESS_SECONDS = 60.0  # silence after which a worker is declared stuck (env overrides)
+START_SECONDS = 60.0  # the watchdog's limit for a worker never heard from yet
+STOP_SECONDS = 0.5  # a polite stop's wait before SIGKILL
+GAIN_SECONDS = 1.0  # workers start only for a job that would take longer in the caller (0: always)
+PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
 def _inside_blender() -> bool:
@@ -118,91 +132,141 @@ def python_executable() -> str:
 
 
 def _start_without_main(process) -> None:
-    """Starts a spawned process that does not re-run the caller's main script.
+    """Starts a spawned process that does not re-run the caller's main script, and that is
+    born deaf to Ctrl-C.
 
     ``spawn`` normally re-imports the parent's ``__main__`` in the child (for functions defined
     there). The worker's function lives in this module, so that is never needed, and it is
     harmful: a script without a ``__name__ == "__main__"`` guard would run again in every worker,
     and inside Blender the main module is Blender's own. So, while the process starts, the main
     module is an empty one (the child's preparation data is taken at start).
+
+    Ctrl-C in a terminal interrupts the whole process group. The caller stops its workers
+    itself, so a worker must not print a KeyboardInterrupt traceback, not even while it is
+    still importing numpy: it is started with SIGINT ignored (an ignored signal stays ignored
+    through fork and exec, and Python then installs no handler; a blocked mask would not do,
+    multiprocessing's fork_exec clears it). Only the main thread may change a signal's
+    handler, so elsewhere (Blender's render thread) the worker ignores SIGINT from its first
+    line on. A Ctrl-C in the few milliseconds of a start is ignored by the caller too.
     """
     saved = sys.modules.get("__main__")
     sys.modules["__main__"] = types.ModuleType("__main__")
+    main_thread = threading.current_thread() is threading.main_thread()
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
     try:
         process.start()
     finally:
+        if main_thread and old is not None:  # (None: a handler installed outside Python)
+            signal.signal(signal.SIGINT, old)
         if saved is not None:
             sys.modules["__main__"] = saved
 
 
-def _worker(conn, scene, search) -> None:
-    """A worker's life: tasks until told to stop (None) or the pipe closes. A task is
-    ("trace", roots) for the trees of a tile of roots, or ("primary", (k, K)) for a share of
-    the primary visibility's bands. The worker's own RenderContext holds the scene and search
-    it received; the shading model is chosen from the scene once, here."""
+def _quiet_child(parent_pid: int) -> None:
+    """A worker's first act: Ctrl-C ignored, and death with its caller.
+
+    On Linux the kernel kills the worker when the caller dies (prctl PR_SET_PDEATHSIG: SIGKILL,
+    which also ends a stopped process); everywhere, a worker whose pipe closes leaves at once
+    and quietly, and the heartbeat finds a closed pipe within HEARTBEAT_SECONDS even in the
+    middle of a tile."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    if sys.platform.startswith("linux"):
+        try:
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # no libc to call: the pipe rule alone holds
+            pass
+    if os.getppid() != parent_pid:  # the caller died before prctl took effect
+        os._exit(0)
+
+
+def run_task(scene, search, kind, args, model=None):
+    """One task, in whichever process runs it (a local worker, a Dask worker or the caller):
+    ("trace", (origin, direction, poly, t)) gives the colours and signatures of a tile of
+    roots (raytree.trace); ("primary", (k, K)) the visible polygon of the pixels of bands
+    k, k + K, ... (primary.visible_polygons) as (pixels, polygon). Returns (result, counts,
+    model): the task's ray and culling counts, and the shading model to reuse next time."""
     from .context import RenderContext
     from .primary import visible_polygons
     from .raytree import trace
     from .stats import RenderStats
 
-    model = None
+    ctx = RenderContext(scene, search, RenderStats(scene, "worker"), model=model)
+    if kind == "trace":
+        origin, direction, poly, t = args
+        result = trace(ctx, Rays.make(origin, direction), poly, t)
+    else:
+        ids = visible_polygons(scene, ctx.stats, None, band_share=args).ravel()
+        pix = np.flatnonzero(ids >= 0)  # (only the pixels found: a share is a few bands)
+        result = (pix, ids[pix])
+    s = ctx.stats
+    counts = {"rays": s.rays, "culling": s.culling.as_dict(), "seconds": s.seconds}
+    counts["extra"] = s.extra
+    return result, counts, ctx.model
+
+
+BEAT = (-1, "beat", None)
+
+
+def _heartbeat(send) -> None:
+    """Tells the caller every HEARTBEAT_SECONDS that this process runs, however long its tile;
+    a stopped process sends nothing (its threads stop with it)."""
     while True:
+        time.sleep(HEARTBEAT_SECONDS)
         try:
-            task = conn.recv()
-        except EOFError:
-            return
-        if task is None:
-            return
-        task_id, kind, args = task
-        ctx = RenderContext(scene, search, RenderStats(scene, "worker"), model=model)
-        model = ctx.model
-        stats = ctx.stats
-        try:
-            if kind == "trace":
-                origin, direction, poly, t = args
-                result = trace(ctx, Rays.make(origin, direction), poly, t)
-            else:  # timed by the caller, whose phase "shooting_rays" waits for it
-                result = visible_polygons(scene, stats, None, band_share=args)
-        except Exception as exc:  # sent back so the caller can name the failure
-            conn.send((task_id, "error", f"{type(exc).__name__}: {exc}"))
-            return
-        delta = {
-            "rays": stats.rays,
-            "culling": stats.culling.as_dict(),
-            "seconds": stats.seconds,
-            "extra": stats.extra,
-        }
-        conn.send((task_id, "ok", (result, delta)))
+            send(BEAT)
+        except (OSError, ValueError):  # the caller is gone
+            os._exit(0)
 
 
-class WorkerPool:
-    """``workers`` processes that grow the ray trees of tiles of roots."""
+def _worker(conn, parent_pid: int) -> None:
+    """A worker's life: the scene and search first, then tasks (task_id, kind, args) until
+    told to stop (None) or the pipe closes. It leaves with os._exit: nothing to flush, and
+    no interpreter teardown for the caller to wait for."""
+    _quiet_child(parent_pid)
+    lock = threading.Lock()
 
-    def __init__(self, scene, search, workers: int):
-        if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
-            raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
-        self.scene = scene
-        self.workers = int(workers)
-        ctx = mp.get_context("spawn")
-        exe = python_executable()
-        # Always set: the executable is a global of multiprocessing.spawn, so a choice made for
-        # an earlier pool (another RAYTREE_PYTHON) would otherwise stay.
-        ctx.set_executable(exe)
-        self.procs, self.conns = [], []
-        try:
-            for _ in range(self.workers):
-                parent, child = ctx.Pipe()
-                p = ctx.Process(target=_worker, args=(child, scene, search), daemon=True)
-                self.procs.append(p)
-                self.conns.append(parent)
-                _start_without_main(p)
-                child.close()
-        except OSError as exc:  # e.g. the interpreter exited at once: the pipe broke
-            self.close()
-            raise WorkerError(f"cannot start a worker process with {exe}: {exc}") from None
-        except BaseException:
-            self.close()
-            raise
+    def send(message):
+        with lock:  # the heartbeat's thread sends too
+            conn.send(message)
+
+    threading.Thread(target=_heartbeat, args=(send,), daemon=True).start()
+    try:
+        scene, search = conn.recv()
+        model = None
+        while (task := conn.recv()) is not None:
+            task_id, kind, args = task
+            try:
+                result, counts, model = run_task(scene, search, kind, args, model)
+            except Exception as exc:  # sent back so the caller can name the failure
+                send((task_id, "error", f"{type(exc).__name__}: {exc}"))
+                break
+            send((task_id, "ok", (result, counts)))
+    except (EOFError, OSError):  # the caller closed the pipe or died: leave, quietly
+        pass
+    os._exit(0)
+
+
+def no_progress_seconds() -> float:
+    """The watchdog's limit: NO_PROGRESS_SECONDS, or $RAYTREE_WORKER_TIMEOUT."""
+    env = os.environ.get("RAYTREE_WORKER_TIMEOUT")
+    if not env:
+        return NO_PROGRESS_SECONDS
+    try:
+        value = float(env)
+    except ValueError:
+        value = -1.0
+    if not (0 < value < float("inf")):
+        raise WorkerError(f"RAYTREE_WORKER_TIMEOUT={env[:40]!r}: not a number of seconds > 0")
+    return value
+
+
+class TilePool:
+    """What every pool of workers shares: the cutting of a job into tasks and the putting
+    together of their results. ``_run(tasks, store, ctx, fraction, phase)`` is the pool's own
+    (local processes here, a Dask cluster in cluster.py)."""
+
+    workers = 1
 
     def __enter__(self):
         return self
@@ -211,26 +275,7 @@ class WorkerPool:
         self.close()
 
     def close(self) -> None:
-        """Stops every worker: a polite stop, then terminate, then join; none is left."""
-        for conn in self.conns:
-            try:
-                conn.send(None)
-            except (OSError, ValueError):
-                pass
-        started = [p for p in self.procs if p.pid is not None]
-        for p in started:
-            p.join(timeout=0.5)
-        for p in started:
-            if p.is_alive():
-                p.terminate()
-        for p in started:
-            p.join(timeout=5)
-            if p.is_alive():
-                p.kill()
-                p.join()
-        for conn in self.conns:
-            conn.close()
-        self.procs, self.conns = [], []
+        pass
 
     def tile_size(self, n: int) -> int:
         from .algorithm_a import roots_per_chunk
@@ -242,17 +287,22 @@ class WorkerPool:
         return max(MIN_TILE, min(roots_per_chunk(self.scene), per_tile))
 
     def trace(self, ctx, origin, direction, poly, t, fraction=(0.0, 1.0)):
-        """Colours and signatures of roots (as raytree.trace), grown by the workers tile by
-        tile; the workers' counts are added to ``ctx.stats``."""
+        """Colours and signatures of roots (as raytree.trace), grown tile by tile; the tasks'
+        counts are added to ``ctx.stats``. A root's tree is the same in any tile (its
+        signature too), so any cut gives the single-process numbers."""
         n = len(poly)
         colour = np.zeros((n, 3))
         signature = np.zeros(n, dtype=np.uint64)
         if n == 0:
             return colour, signature
-        origin = np.broadcast_to(np.asarray(origin, dtype=np.float64), (n, 3))
+        origin = np.asarray(origin, dtype=np.float64)
+        one_origin = origin.shape == (3,)  # (the eye: sent once per tile, not once per root)
         size = self.tile_size(n)
         tiles = [(s, min(n, s + size)) for s in range(0, n, size)]
-        tasks = [("trace", (origin[s:e], direction[s:e], poly[s:e], t[s:e])) for s, e in tiles]
+        tasks = [
+            ("trace", (origin if one_origin else origin[s:e], direction[s:e], poly[s:e], t[s:e]))
+            for s, e in tiles
+        ]
 
         def store(k, result):
             s, e = tiles[k]
@@ -262,69 +312,254 @@ class WorkerPool:
         return colour, signature
 
     def primary(self, ctx):
-        """primary.visible_polygons, its bands shared among the workers (k, k + K, ...)."""
+        """primary.visible_polygons, its bands shared out as PRIMARY_SHARES_PER_WORKER tasks
+        per worker (task k of K: bands k, k + K, ...)."""
         cam = self.scene.camera
-        ids = np.full((cam.height, cam.width), -1, dtype=np.int64)
-        K = self.workers
+        ids = np.full(cam.height * cam.width, -1, dtype=np.int64)
+        K = PRIMARY_SHARES_PER_WORKER * self.workers
         tasks = [("primary", (k, K)) for k in range(K)]
 
         def store(k, result):
-            mine = result >= 0  # a pixel is in one band, so in one share
-            ids[mine] = result[mine]
+            pix, poly = result  # a pixel is in one band, so in one share
+            ids[pix] = poly
 
         self._run(tasks, store, ctx, (0.0, 0.05), "primary rays")
-        return ids
+        return ids.reshape(cam.height, cam.width)
 
     def _run(self, tasks, store, ctx, fraction, phase):
-        """Hands the tasks to free workers until all are done; ``store(k, result)`` takes the
-        result of task k, the workers' counts go to ``ctx.stats``. Polls ``cancel`` (through
-        ``ctx.monitor``) and watches for dead workers all the while."""
-        stats, monitor = ctx.stats, ctx.monitor
-        pending = list(range(len(tasks)))[::-1]
-        busy = {}  # worker index -> task
-        done = 0
-        f0, f1 = fraction
+        raise NotImplementedError
+
+
+class _Sender:
+    """Sends on the workers' pipes from a thread of its own. A send blocks while a pipe is
+    full, and a stopped worker never empties its pipe: the caller's loop must go on watching
+    (and kill that worker) meanwhile."""
+
+    def __init__(self, conns):
+        self.conns = conns
+        self.failed: dict[int, BaseException] = {}
+        self.queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.thread = threading.Thread(target=self._loop, daemon=True)
+        self.thread.start()
+
+    def put(self, w: int, message) -> None:
+        self.queue.put((w, message))
+
+    def _loop(self) -> None:
+        while (item := self.queue.get()) is not None:
+            w, message = item
+            if w in self.failed:
+                continue
+            try:
+                self.conns[w].send(message)
+            except Exception as exc:  # a closed pipe, or something that does not pickle
+                self.failed[w] = exc
+
+    def stop(self) -> None:
+        self.queue.put(None)
+        self.thread.join(timeout=2)
+
+
+class WorkerPool(TilePool):
+    """``workers`` local processes that grow the ray trees of tiles of roots (and the bands of
+    primary visibility). They start only when a job turns out to be worth it (``_run``).
+
+    An executor (concurrent.futures) would do the handing out; this pool is kept for what an
+    executor cannot do: stop a running task within a poll (on a cancel, the processes are
+    killed), name the worker that died and how, and notice a worker that makes no progress
+    (the heartbeat watchdog)."""
+
+    def __init__(self, scene, search, workers: int):
+        if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+            raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
+        self.scene, self.search = scene, search
+        self.workers = int(workers)
+        self.timeout = no_progress_seconds()
+        self.procs, self.conns = [], []
+        self.ready: set[int] = set()  # workers heard from at least once
+        self.sender: _Sender | None = None
+        self.started = False
+
+    def start(self) -> None:
+        """Starts the processes (once); each gets the scene and the search through its pipe,
+        so that the caller can go on working while they import numpy."""
+        if self.started:
+            return
+        self.started = True
+        ctx = mp.get_context("spawn")
+        exe = python_executable()
+        # Always set: the executable is a global of multiprocessing.spawn, so a choice made for
+        # an earlier pool (another RAYTREE_PYTHON) would otherwise stay.
+        ctx.set_executable(exe)
+        self.sender = _Sender(self.conns)
         try:
-            while done < len(tasks):
-                for w in range(self.workers):
-                    if w not in busy and pending:
-                        k = pending.pop()
-                        try:
-                            self.conns[w].send((k, *tasks[k]))
-                        except OSError:  # the worker is gone (it may have died starting)
-                            raise self._died(w) from None
-                        busy[w] = k
-                monitor.check()
-                ready = wait(
-                    [self.conns[w] for w in busy] + [self.procs[w].sentinel for w in busy],
-                    timeout=POLL_SECONDS,
-                )
-                for w in list(busy):
-                    conn, proc = self.conns[w], self.procs[w]
-                    if conn in ready or (proc.sentinel in ready and conn.poll()):
-                        try:
-                            k, status, payload = conn.recv()
-                        except (EOFError, OSError):  # closed, or reset by a dying worker
-                            raise self._died(w) from None
-                        if status != "ok":
-                            raise WorkerError(f"worker process {w + 1} failed: {payload}")
-                        store(k, payload[0])
-                        _merge(stats, payload[1])
-                        del busy[w]
-                        done += 1
-                        monitor.progress(f0 + (f1 - f0) * done / len(tasks), phase)
-                    elif proc.sentinel in ready:
-                        raise self._died(w)
-        except (RenderCancelled, WorkerError, KeyboardInterrupt, OSError):
+            for w in range(self.workers):
+                parent, child = ctx.Pipe()
+                p = ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
+                self.procs.append(p)
+                self.conns.append(parent)
+                _start_without_main(p)
+                child.close()
+                self.sender.put(w, (self.scene, self.search))
+        except OSError as exc:  # e.g. the interpreter exited at once: the pipe broke
+            self.close()
+            raise WorkerError(f"cannot start a worker process with {exe}: {exc}") from None
+        except BaseException:
             self.close()
             raise
+
+    def close(self, polite: bool = True) -> None:
+        """Stops every worker: told to stop (``polite``), then SIGKILL for any still there
+        (SIGTERM stays pending on a stopped process; SIGKILL does not); none is left."""
+        if self.sender is not None and polite:
+            for w in range(len(self.conns)):
+                self.sender.put(w, None)
+        started = [p for p in self.procs if p.pid is not None]
+        deadline = time.monotonic() + (STOP_SECONDS if polite else 0.0)
+        for p in started:
+            p.join(timeout=max(0.0, deadline - time.monotonic()))
+        for p in started:
+            if p.is_alive():
+                p.kill()
+        for p in started:
+            p.join(timeout=5)
+        if self.sender is not None:
+            self.sender.stop()
+        for conn in self.conns:
+            conn.close()
+        self.procs, self.conns, self.sender = [], [], None
+        self.ready = set()
+
+    def _run(self, tasks, store, ctx, fraction, phase):
+        """Hands the tasks out until all are done; ``store(k, result)`` takes the result of
+        task k, the counts go to ``ctx.stats``. Polls ``cancel`` (``ctx.monitor``) and watches
+        for dead and silent workers all the while.
+
+        The processes start only when the job is worth it: until then the caller runs the tasks
+        itself, timing them, and starts the workers once the tasks left would take more than
+        GAIN_SECONDS here. While they start (importing numpy, receiving the scene) the caller
+        goes on with tasks of its own; once every worker has been heard from, it only hands
+        out tasks (up to AHEAD per worker, so that none waits for the next one)."""
+        run = _Run(self, tasks, store, ctx, fraction, phase)
+        try:
+            while run.done < len(tasks):
+                ctx.monitor.check()
+                if self.started:
+                    self._hand_out(run)
+                if run.pending and self._caller_works(run):
+                    run.local(run.pending.popleft())
+                elif not self.started:
+                    self.start()
+                    continue
+                else:
+                    wait([*self.conns, *(p.sentinel for p in self.procs)], timeout=POLL_SECONDS)
+                if self.started:
+                    self._listen(run)
+        except BaseException:
+            self.close(polite=False)
+            raise
+        ctx.stats.extra["worker_processes"] = len(self.procs)
+
+    def _caller_works(self, run) -> bool:
+        if GAIN_SECONDS <= 0:  # every task on the workers (the tests use it)
+            return False
+        if not self.started:
+            spent, done = run.local_seconds, run.done
+            return done == 0 or spent / done * len(run.pending) < GAIN_SECONDS
+        return len(self.ready) < self.workers
+
+    def _hand_out(self, run) -> None:
+        for w in range(self.workers):
+            while run.pending and len(run.busy[w]) < AHEAD:
+                k = run.pending.popleft()
+                run.busy[w].append(k)
+                self.sender.put(w, (k, *run.tasks[k]))
+
+    def _listen(self, run) -> None:
+        now = time.monotonic()
+        # Silence counts only while this loop runs: a caller that was itself stopped
+        # (Ctrl-Z, then fg) must not blame its workers for the time it was away.
+        dt, run.last = min(now - run.last, 1.0), now
+        for w, (conn, proc) in enumerate(zip(self.conns, self.procs, strict=True)):
+            heard = False
+            while self._poll(w, conn):
+                message = self._recv(w, conn)
+                heard = True
+                run.answer(w, message)
+            if w in self.sender.failed or not proc.is_alive():
+                raise self._died(w)
+            run.silent[w] = 0.0 if heard else run.silent[w] + dt
+            if heard:
+                self.ready.add(w)
+            # A worker not yet heard from is still starting (Python, numpy, the scene): the
+            # heartbeat runs from then on, and a slow start is not a stuck worker.
+            limit = self.timeout if w in self.ready else max(self.timeout, START_SECONDS)
+            if run.silent[w] > limit:
+                raise WorkerError(
+                    f"worker process {w + 1} (pid {proc.pid}) made no progress for "
+                    f"{run.silent[w]:.0f} s (stopped or starved; RAYTREE_WORKER_TIMEOUT "
+                    f"sets the limit, {self.timeout:g} s)"
+                )
+
+    def _poll(self, w, conn) -> bool:
+        try:
+            return conn.poll()
+        except (EOFError, OSError):
+            raise self._died(w) from None
+
+    def _recv(self, w, conn):
+        try:
+            return conn.recv()
+        except (EOFError, OSError):  # closed, or reset by a dying worker
+            raise self._died(w) from None
 
     def _died(self, w: int) -> WorkerError:
         p = self.procs[w]
         p.join(timeout=1)
         code = p.exitcode
-        how = f"killed by signal {-code}" if code is not None and code < 0 else f"exit code {code}"
+        if code is None:  # alive, but its pipe failed
+            why = self.sender.failed.get(w) if self.sender else None
+            return WorkerError(f"worker process {w + 1} (pid {p.pid}) cannot be reached: {why}")
+        how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
         return WorkerError(f"worker process {w + 1} (pid {p.pid}) died while rendering ({how})")
+
+
+class _Run:
+    """The state of one job on a WorkerPool: tasks pending, tasks out per worker, progress."""
+
+    def __init__(self, pool, tasks, store, ctx, fraction, phase):
+        self.pool, self.tasks, self.store, self.ctx = pool, tasks, store, ctx
+        self.fraction, self.phase = fraction, phase
+        self.pending = deque(range(len(tasks)))
+        self.busy = [deque() for _ in range(pool.workers)]
+        self.silent = [0.0] * pool.workers
+        self.done = 0
+        self.local_seconds = 0.0
+        self.last = time.monotonic()
+
+    def local(self, k: int) -> None:
+        """Task k, run by the caller itself (the same function as in a worker)."""
+        t0 = time.perf_counter()
+        kind, args = self.tasks[k]
+        result, counts, _ = run_task(self.pool.scene, self.pool.search, kind, args, self.ctx.model)
+        self.local_seconds += time.perf_counter() - t0
+        self.finish(k, result, counts)
+
+    def answer(self, w: int, message) -> None:
+        k, status, payload = message
+        if status == "beat":
+            return
+        if status != "ok":
+            raise WorkerError(f"worker process {w + 1} failed: {payload}")
+        self.busy[w].popleft()  # (a worker answers its tasks in order)
+        self.finish(k, *payload)
+
+    def finish(self, k: int, result, counts) -> None:
+        self.store(k, result)
+        _merge(self.ctx.stats, counts)
+        self.done += 1
+        f0, f1 = self.fraction
+        self.ctx.monitor.progress(f0 + (f1 - f0) * self.done / len(self.tasks), self.phase)
 
 
 def _merge(stats, delta: dict) -> None:

@@ -1,11 +1,13 @@
 """Both cores: a render on worker processes is the single-process render, and it never leaves a
-process behind (a worker that dies, a cancel)."""
+process behind (a worker that dies, a cancel, Ctrl-C, SIGTERM, a stopped worker)."""
 
 import json
 import multiprocessing as mp
 import os
+import signal
 import subprocess
 import sys
+import time
 import types
 
 import numpy as np
@@ -14,12 +16,19 @@ from scenekit import material, point_light, quad, scene
 
 from raytree_core import RenderCancelled, load_scene, render
 from raytree_core.accel.brute_force import BruteForce
+from raytree_core.algorithms import parallel
 from raytree_core.algorithms.context import RenderContext
 from raytree_core.algorithms.parallel import WorkerError, WorkerPool, python_executable
 from raytree_core.algorithms.primary import PAIR_BUDGET
 from raytree_core.algorithms.stats import RenderStats
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+@pytest.fixture
+def on_workers(monkeypatch):
+    """Every task on the worker processes: none run by the caller, however small the job."""
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", 0.0)
 
 
 def sample(name, width=48, height=36):
@@ -33,11 +42,14 @@ def sample(name, width=48, height=36):
     "name,algorithm",
     [("room_mirror.json", "A"), ("instances.json", "C"), ("room_mirror.json", "B-adaptive")],
 )
-def test_01_two_workers_render_the_single_process_image_with_the_same_counts(name, algorithm):
+def test_01_two_workers_render_the_single_process_image_with_the_same_counts(
+    name, algorithm, on_workers
+):
     spec = sample(name)
     one = render(spec, algorithm, octree_min_polygons=0)
     two = render(spec, algorithm, workers=2, octree_min_polygons=0)
     assert two.stats["workers"] == 2
+    assert two.stats["worker_processes"] == 2
     # each tree is grown whole by one process: the same numbers, bit for bit
     np.testing.assert_array_equal(two.image, one.image)
     np.testing.assert_array_equal(two.polygon_ids, one.polygon_ids)
@@ -48,7 +60,7 @@ def test_01_two_workers_render_the_single_process_image_with_the_same_counts(nam
     assert mp.active_children() == []
 
 
-def test_02_the_workers_share_the_bands_of_primary_visibility_exactly():
+def test_02_the_workers_share_the_bands_of_primary_visibility_exactly(on_workers):
     # 40 stacked quads, each covering the whole 200x160 image: 40 x 32,000 pixel-polygon
     # pairs, more than one band of primary.PAIR_BUDGET, so the workers each take some bands.
     walls = [
@@ -93,7 +105,7 @@ def _roots(scene):
     return cam.eye, d, np.zeros(len(d), dtype=np.int64), np.full(len(d), 5.0)
 
 
-def test_03_a_worker_that_dies_gives_a_clear_error_and_no_stray_process():
+def test_03_a_worker_that_dies_gives_a_clear_error_and_no_stray_process(on_workers):
     scene = load_scene(sample("room_mirror.json"))
     pool_search = DiesInWorker(scene.polygons)
     pool = WorkerPool(scene, pool_search, 2)
@@ -106,7 +118,7 @@ def test_03_a_worker_that_dies_gives_a_clear_error_and_no_stray_process():
     assert mp.active_children() == []
 
 
-def test_04_a_cancel_during_the_ray_trees_stops_every_worker():
+def test_04_a_cancel_during_the_ray_trees_stops_every_worker(on_workers):
     spec = sample("room_mirror.json", 64, 48)
     phases = []
 
@@ -173,7 +185,7 @@ def test_07_cli_workers(tmp_path):
     assert not (tmp_path / "x.npy").exists()
 
 
-def test_08_an_interpreter_that_cannot_run_a_worker_gives_a_clear_error(monkeypatch):
+def test_08_an_interpreter_that_cannot_run_a_worker_gives_a_clear_error(monkeypatch, on_workers):
     monkeypatch.setenv("RAYTREE_PYTHON", "/bin/false")  # exits at once, status 1
     with pytest.raises(WorkerError, match=r"worker process"):
         render(sample("room_mirror.json", 16, 12), "A", workers=2)
@@ -185,3 +197,82 @@ def test_08_an_interpreter_that_cannot_run_a_worker_gives_a_clear_error(monkeypa
     scene = sample("room_mirror.json", 16, 12)
     two = render(scene, "A", workers=2)
     assert np.array_equal(two.image, render(scene, "A").image)
+
+
+@pytest.mark.parametrize("name", ["room.json", "room_mirror.json", "paper_scene_4.json"])
+def test_09_every_algorithm_is_the_same_on_any_number_of_workers(name, on_workers, monkeypatch):
+    # Tiles of a few roots, so that the workers' trees are cut from their neighbours in ways
+    # one process never cuts them: a root's tree (and its signature, which adaptive B
+    # compares) must not depend on which other roots share its batch.
+    monkeypatch.setattr(parallel, "MIN_TILE", 16)
+    spec = sample(name, 64, 48)
+    for algorithm, mesh in [("A", 4), ("B", 4), ("B-adaptive", 8), ("C", 4), ("D", 4)]:
+        one = render(spec, algorithm, mesh=mesh, octree_min_polygons=0)
+        two = render(spec, algorithm, mesh=mesh, workers=2, octree_min_polygons=0)
+        assert two.stats["worker_processes"] == 2
+        np.testing.assert_array_equal(two.image, one.image, err_msg=algorithm)
+        np.testing.assert_array_equal(two.polygon_ids, one.polygon_ids, err_msg=algorithm)
+        assert two.stats["rays"] == one.stats["rays"], algorithm
+        assert two.stats["culling"] == one.stats["culling"], algorithm
+        assert two.stats.get("cells") == one.stats.get("cells"), algorithm
+    assert mp.active_children() == []
+
+
+def test_10_no_worker_starts_for_a_render_too_small_to_gain():
+    # 16x12 pixels take milliseconds: starting processes (about half a second each) would
+    # only slow it down, so the caller does it all and says so.
+    spec = sample("room_mirror.json", 16, 12)
+    two = render(spec, "A", workers=2)
+    assert two.stats["workers"] == 2 and two.stats["worker_processes"] == 0
+    np.testing.assert_array_equal(two.image, render(spec, "A").image)
+    assert mp.active_children() == []
+
+
+class SlowInWorker(BruteForce):
+    """A search that takes seconds over each batch of rays in a worker (a big, slow tile)."""
+
+    def intersect(self, rays, counters):
+        if mp.parent_process() is not None:
+            time.sleep(2.5)
+        return super().intersect(rays, counters)
+
+
+def _pool_and_ctx(search_class, spec):
+    scene = load_scene(spec)
+    search = search_class(scene.polygons)
+    pool = WorkerPool(scene, search, 2)
+    return pool, RenderContext(scene, search, RenderStats(scene, "A")), scene
+
+
+def test_11_a_slow_worker_is_not_taken_for_a_stuck_one(monkeypatch, on_workers):
+    # Silence of 1.5 s would mean "stuck", but a worker busy for 2.5 s in one tile keeps
+    # telling the caller that it runs (its heartbeat): the render completes.
+    monkeypatch.setenv("RAYTREE_WORKER_TIMEOUT", "1.5")
+    pool, ctx, scene = _pool_and_ctx(SlowInWorker, sample("room_mirror.json", 8, 6))
+    with pool:
+        colour, _ = pool.trace(ctx, *_roots(scene))
+    local = RenderContext(scene, BruteForce(scene.polygons), RenderStats(scene, "A"))
+    expected, _ = parallel.run_task(scene, local.search, "trace", _roots(scene))[0]
+    np.testing.assert_array_equal(colour, expected)
+    assert mp.active_children() == []
+
+
+def test_12_a_stopped_worker_is_reported_and_killed(monkeypatch, on_workers):
+    monkeypatch.setenv("RAYTREE_WORKER_TIMEOUT", "1.5")
+    pool, ctx, scene = _pool_and_ctx(BruteForce, sample("room_mirror.json", 64, 48))
+    eye, d, poly, t = _roots(scene)
+    pool.trace(ctx, eye, d[:64], poly[:64], t[:64])
+    assert pool.conns[1].poll(30)  # the second worker has started: its heartbeat is there
+    os.kill(pool.procs[1].pid, signal.SIGSTOP)  # as `kill -STOP`: it will never answer
+    try:
+        with pytest.raises(WorkerError, match=r"worker process 2 \(pid \d+\) made no progress"):
+            pool.trace(ctx, *_roots(scene))
+    finally:
+        pool.close()
+    assert mp.active_children() == []  # SIGKILL ends a stopped process (SIGTERM would wait)
+
+
+def test_13_a_bad_watchdog_limit_is_refused_in_one_line(monkeypatch):
+    monkeypatch.setenv("RAYTREE_WORKER_TIMEOUT", "soon")
+    with pytest.raises(WorkerError, match="RAYTREE_WORKER_TIMEOUT"):
+        render(sample("room_mirror.json", 8, 6), "A", workers=2)
