@@ -34,6 +34,7 @@ def render(
     cancel=None,
     workers: int = 1,
     octree_min_polygons: int = MIN_POLYGONS,
+    scheduler: str | None = None,
     **options,
 ):
     """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
@@ -42,7 +43,8 @@ def render(
     ``cancel()`` returns True the render stops with RenderCancelled. ``workers`` > 1 grows the
     ray trees on that many worker processes (parallel.py); the image is the same. C and D build
     no octree below ``octree_min_polygons`` polygons (the brute force is faster there);
-    ``stats["search"]`` says which search ran.
+    ``stats["search"]`` says which search ran. ``scheduler`` (a Dask scheduler's address,
+    "tcp://host:8786") runs the same tasks on that Dask cluster instead (cluster.py).
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
@@ -60,10 +62,10 @@ def render(
         stats.extra["octree"] = search.info()
     stats.extra["workers"] = int(workers)
     ctx = RenderContext(scene, search, stats, monitor)
-    if workers > 1:
-        from .parallel import WorkerPool
+    if workers > 1 or scheduler is not None:
+        from .parallel import open_pool
 
-        with WorkerPool(scene, search, int(workers)) as pool:
+        with open_pool(scene, search, int(workers), scheduler) as pool:
             ctx.pool = pool
             image, ids = BASES[spec.base](ctx, spec, mesh, options)
     else:

@@ -32,6 +32,7 @@ def _parser() -> OneLineParser:
     r.add_argument(
         "--workers", "-j", type=int, default=1, help="worker processes for the ray trees"
     )
+    r.add_argument("--scheduler", help="a Dask scheduler (tcp://HOST:8786) to render on")
     r.add_argument("--out", "-o", required=True, help="image: .png (8-bit sRGB) or .npy (float32)")
     r.add_argument("--stats", help="write the render's statistics as JSON")
     r.add_argument("--aov-polygon", help="write the int32 face index seen at each pixel (.npy)")
@@ -95,6 +96,7 @@ def main(argv=None) -> int:
             mesh=args.mesh,
             progress=None if args.quiet else progress_printer(sys.stderr, PROG),
             workers=args.workers,
+            scheduler=args.scheduler,
         )
     except (KeyboardInterrupt, RenderCancelled):
         print(f"{PROG}: interrupted", file=sys.stderr)

@@ -1,0 +1,57 @@
+"""A render on a Dask cluster (a LocalCluster of two worker processes) is the single-process
+render, bit for bit; a scheduler that cannot be reached is one clear error."""
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from raytree_core import render
+from raytree_core.errors import WorkerError
+
+distributed = pytest.importorskip("distributed")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def sample(name, width=48, height=36):
+    with open(os.path.join(ROOT, "blend_samples", name), encoding="utf-8") as fh:
+        data = json.load(fh)
+    data["camera"]["width"], data["camera"]["height"] = width, height
+    return data
+
+
+@pytest.fixture(scope="module")
+def scheduler():
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    try:
+        yield cluster.scheduler_address
+    finally:
+        cluster.close()
+
+
+@pytest.mark.parametrize(
+    "name,algorithm",
+    [("room.json", "A"), ("room_mirror.json", "B-adaptive"), ("paper_scene_4.json", "D")],
+)
+def test_a_dask_cluster_renders_the_single_process_image(scheduler, name, algorithm):
+    spec = sample(name)
+    one = render(spec, algorithm, mesh=8, octree_min_polygons=0)
+    dask = render(spec, algorithm, mesh=8, octree_min_polygons=0, scheduler=scheduler)
+    assert dask.stats["cluster_workers"] == 2 and dask.stats["scheduler"] == scheduler
+    np.testing.assert_array_equal(dask.image, one.image)
+    np.testing.assert_array_equal(dask.polygon_ids, one.polygon_ids)
+    assert dask.stats["rays"] == one.stats["rays"]
+    assert dask.stats["culling"] == one.stats["culling"]
+    assert dask.stats.get("cells") == one.stats.get("cells")
+
+
+def test_an_unreachable_scheduler_is_one_clear_error(monkeypatch):
+    from raytree_core.algorithms import cluster
+
+    monkeypatch.setattr(cluster, "CONNECT_SECONDS", 1)
+    with pytest.raises(WorkerError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
+        render(sample("room_mirror.json", 8, 6), "A", scheduler="tcp://127.0.0.1:9")
