@@ -59,9 +59,15 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
         width, height = data["camera"]["width"], data["camera"]["height"]
         out = self.begin_result(0, 0, width, height)
         try:
-            # Assigning a (pixels, 4) array works in Blender 3.4 and 5.0 (foreach_set does not
-            # in 3.4); Blender's rows run bottom-up.
-            out.layers[0].passes["Combined"].rect = to_rgba_bottom_up(result.image).reshape(-1, 4)
+            # Blender's rows run bottom-up. foreach_set copies the buffer (Blender 5.0: 0.02 s
+            # at 1920x1080, where assigning the array element by element takes 8 s); Blender
+            # 3.4's wants one item per pixel and refuses (TypeError): assigning works there.
+            rgba = to_rgba_bottom_up(result.image).reshape(-1, 4)
+            combined = out.layers[0].passes["Combined"]
+            try:
+                combined.rect.foreach_set(rgba.ravel())
+            except TypeError:
+                combined.rect = rgba
         finally:
             self.end_result(out)
         rays, seconds = total_rays(result.stats), total_seconds(result.stats)
