@@ -3,17 +3,21 @@
 Design:
 
 * What is split. The primary visibility (primary.py cuts the image into bands of screen lines,
-  each computed alone: worker k of K takes bands k, k + K, ...), then the ray trees grown from
-  it (A: one per visible pixel; B: one per cell corner), cut into *tiles*: runs of consecutive
-  roots (A's pixels are in row order, so a tile is a band of image lines). A band or a tree is
-  the same whichever process computes it, so the image is the one of a single-process render,
-  bit for bit, and so are the ray and culling counts, which are summed over the tasks.
+  each computed alone: with K workers, task k of 4K takes bands k, k + 4K, ...), then the ray
+  trees grown from it (A: one per visible pixel; B: one per cell corner), cut into *tiles*:
+  runs of consecutive roots (A's pixels are in row order, so a tile is a band of image lines).
+  A band or a tree is the same whichever process computes it and whatever roots share its
+  tile, so the image is the one of a single-process render, bit for bit, and so are the ray
+  and culling counts, which are summed over the tasks.
 * Workers are plain Python processes (the core has no bpy), started with the ``spawn``
   context: no fork of a process that may hold Blender's state or threads. Each receives the
-  scene and the search structure (the octree is built once, in the caller) when it starts, and
-  builds its own RenderContext from them (context.py; its shading model chosen from the scene
-  there, so nothing more crosses the pipe), then tiles one at a time; a free worker takes the
-  next tile, so an uneven image still keeps both cores busy.
+  scene and the search structure (the octree is built once, in the caller) through its pipe,
+  then tasks one at a time; a free worker takes the next tile, so an uneven image still keeps
+  both cores busy. Every task runs ``run_task``, in a worker, in the caller or on a Dask
+  cluster (cluster.py) alike.
+* Workers start only for a job worth it: the caller runs the first tasks itself, timed, and
+  starts them when what is left would take more than GAIN_SECONDS here; it goes on working
+  while they start.
 * The interpreter. ``spawn`` runs ``sys.executable``; inside Blender that is Blender itself, or
   (Debian's Blender) whatever ``python3.X`` comes first on the PATH, which may be another
   installation whose numpy does not load. The worker's interpreter is, in order: the
@@ -23,12 +27,14 @@ Design:
   ``sys.executable`` (if a Python), then the one of ``sys.base_prefix``; last ``python3`` on
   the PATH. The worker gets the caller's ``sys.path`` (multiprocessing passes it), so it
   imports this same raytree_core and numpy.
-* Failure and cancel. The caller waits on the workers' pipes *and* their process sentinels, so a
-  worker that dies (killed, out of memory) is noticed at once: every worker is terminated and
-  joined and WorkerError says which one died and how. ``cancel()`` is polled while waiting; on
-  a cancel, likewise, every worker is terminated and joined before RenderCancelled is raised.
-  Whatever happens, no worker outlives the render (``WorkerPool`` is a context manager whose
-  exit terminates and joins them all).
+* Failure, cancel, signals. The caller waits on the workers' pipes *and* their process
+  sentinels, so a worker that dies (killed, out of memory) is noticed at once: every worker is
+  killed and joined and WorkerError says which one died and how. ``cancel()`` is polled while
+  waiting; on a cancel, likewise, every worker is killed before RenderCancelled is raised. A
+  worker sends a heartbeat from a thread; one silent for NO_PROGRESS_SECONDS (stopped, say) is
+  reported and killed. Workers ignore Ctrl-C (the caller stops them) and die with the caller
+  (PR_SET_PDEATHSIG on Linux; a closed pipe everywhere), quietly. Whatever happens, no worker
+  outlives the render (``WorkerPool`` is a context manager whose exit stops them all).
 * Statistics. Ray and culling counts and the named counters of the workers are added to the
   render's. The ray trees' phase seconds are summed over the processes (CPU seconds spent in
   each phase); the primary visibility counts as the caller's wall time waiting for it; the
@@ -180,23 +186,25 @@ def _quiet_child(parent_pid: int) -> None:
         os._exit(0)
 
 
-def run_task(scene, search, kind, args, model=None):
+def run_task(scene, search, kind, args, model=None, monitor=None):
     """One task, in whichever process runs it (a local worker, a Dask worker or the caller):
     ("trace", (origin, direction, poly, t)) gives the colours and signatures of a tile of
     roots (raytree.trace); ("primary", (k, K)) the visible polygon of the pixels of bands
     k, k + K, ... (primary.visible_polygons) as (pixels, polygon). Returns (result, counts,
-    model): the task's ray and culling counts, and the shading model to reuse next time."""
+    model): the task's ray and culling counts, and the shading model to reuse next time. The
+    caller's own tasks pass its ``monitor``, so that a cancel is heard within them too."""
     from .context import RenderContext
     from .primary import visible_polygons
     from .raytree import trace
-    from .stats import RenderStats
+    from .stats import Monitor, RenderStats
 
-    ctx = RenderContext(scene, search, RenderStats(scene, "worker"), model=model)
+    stats = RenderStats(scene, "worker")
+    ctx = RenderContext(scene, search, stats, monitor or Monitor(), model=model)
     if kind == "trace":
         origin, direction, poly, t = args
         result = trace(ctx, Rays.make(origin, direction), poly, t)
     else:
-        ids = visible_polygons(scene, ctx.stats, None, band_share=args).ravel()
+        ids = visible_polygons(scene, ctx.stats, monitor, band_share=args).ravel()
         pix = np.flatnonzero(ids >= 0)  # (only the pixels found: a share is a few bands)
         result = (pix, ids[pix])
     s = ctx.stats
@@ -551,7 +559,8 @@ class _Run:
         """Task k, run by the caller itself (the same function as in a worker)."""
         t0 = time.perf_counter()
         kind, args = self.tasks[k]
-        result, counts, _ = run_task(self.pool.scene, self.pool.search, kind, args, self.ctx.model)
+        pool, ctx = self.pool, self.ctx
+        result, counts, _ = run_task(pool.scene, pool.search, kind, args, ctx.model, ctx.monitor)
         self.local_seconds += time.perf_counter() - t0
         self.finish(k, result, counts)
 
