@@ -65,7 +65,7 @@ POLL_SECONDS = 0.05  # how often cancel() is polled while the workers run
 TILES_PER_WORKER = 16
 MIN_TILE = 1024  # roots
 PRIMARY_SHARES_PER_WORKER = 4  # tasks of primary visibility per worker
-AHEAD = 2  # tasks handed to a worker at once: the next one is there when it finishes one
+AHEAD = 2  # tasks handed to a worker at once while the caller works too
 HEARTBEAT_SECONDS = 0.5  # a worker tells the caller it runs, this often
 NO_PROGRESS_SECONDS = 60.0  # silence after which a worker is declared stuck (env overrides)
 START_SECONDS = 60.0  # the watchdog's limit for a worker never heard from yet
@@ -349,29 +349,29 @@ class TilePool:
 
 
 class _Sender:
-    """Sends on the workers' pipes from a thread of its own. A send blocks while a pipe is
-    full, and a stopped worker never empties its pipe: the caller's loop must go on watching
-    (and kill that worker) meanwhile."""
+    """Sends on one worker's pipe from a thread of its own. A send blocks while the pipe is
+    full (a task waits there while the worker finishes the one before, and a stopped worker
+    never empties its pipe): the caller's loop, and the other workers' sends, must go on
+    meanwhile."""
 
-    def __init__(self, conns):
-        self.conns = conns
-        self.failed: dict[int, BaseException] = {}
+    def __init__(self, conn):
+        self.conn = conn
+        self.failed: BaseException | None = None
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
 
-    def put(self, w: int, message) -> None:
-        self.queue.put((w, message))
+    def put(self, message) -> None:
+        self.queue.put((message,))
 
     def _loop(self) -> None:
         while (item := self.queue.get()) is not None:
-            w, message = item
-            if w in self.failed:
+            if self.failed is not None:
                 continue
             try:
-                self.conns[w].send(message)
+                self.conn.send(item[0])
             except Exception as exc:  # a closed pipe, or something that does not pickle
-                self.failed[w] = exc
+                self.failed = exc
 
     def stop(self) -> None:
         self.queue.put(None)
@@ -395,7 +395,7 @@ class WorkerPool(TilePool):
         self.timeout = no_progress_seconds()
         self.procs, self.conns = [], []
         self.ready: set[int] = set()  # workers heard from at least once
-        self.sender: _Sender | None = None
+        self.senders: list[_Sender] = []
         self.started = False
 
     def start(self) -> None:
@@ -409,16 +409,16 @@ class WorkerPool(TilePool):
         # Always set: the executable is a global of multiprocessing.spawn, so a choice made for
         # an earlier pool (another RAYTREE_PYTHON) would otherwise stay.
         ctx.set_executable(exe)
-        self.sender = _Sender(self.conns)
         try:
             for w in range(self.workers):
                 parent, child = ctx.Pipe()
                 p = ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
                 self.procs.append(p)
                 self.conns.append(parent)
+                self.senders.append(_Sender(parent))
                 _start_without_main(p)
                 child.close()
-                self.sender.put(w, (self.scene, self.search))
+                self.senders[w].put((self.scene, self.search))
         except OSError as exc:  # e.g. the interpreter exited at once: the pipe broke
             self.close()
             raise WorkerError(f"cannot start a worker process with {exe}: {exc}") from None
@@ -429,9 +429,9 @@ class WorkerPool(TilePool):
     def close(self, polite: bool = True) -> None:
         """Stops every worker: told to stop (``polite``), then SIGKILL for any still there
         (SIGTERM stays pending on a stopped process; SIGKILL does not); none is left."""
-        if self.sender is not None and polite:
-            for w in range(len(self.conns)):
-                self.sender.put(w, None)
+        if polite:
+            for sender in self.senders:
+                sender.put(None)
         started = [p for p in self.procs if p.pid is not None]
         deadline = time.monotonic() + (STOP_SECONDS if polite else 0.0)
         for p in started:
@@ -441,11 +441,11 @@ class WorkerPool(TilePool):
                 p.kill()
         for p in started:
             p.join(timeout=5)
-        if self.sender is not None:
-            self.sender.stop()
+        for sender in self.senders:
+            sender.stop()
         for conn in self.conns:
             conn.close()
-        self.procs, self.conns, self.sender = [], [], None
+        self.procs, self.conns, self.senders = [], [], []
         self.ready = set()
 
     def _run(self, tasks, store, ctx, fraction, phase):
@@ -487,11 +487,14 @@ class WorkerPool(TilePool):
         return len(self.ready) < self.workers
 
     def _hand_out(self, run) -> None:
+        # Two tasks each while the caller works (it hands out nothing during its own task);
+        # one afterwards, so that the last tiles go to whichever worker is free.
+        ahead = 1 if len(self.ready) == self.workers else AHEAD
         for w in range(self.workers):
-            while run.pending and len(run.busy[w]) < AHEAD:
+            while run.pending and len(run.busy[w]) < ahead:
                 k = run.pending.popleft()
                 run.busy[w].append(k)
-                self.sender.put(w, (k, *run.tasks[k]))
+                self.senders[w].put((k, *run.tasks[k]))
 
     def _listen(self, run) -> None:
         now = time.monotonic()
@@ -504,7 +507,7 @@ class WorkerPool(TilePool):
                 message = self._recv(w, conn)
                 heard = True
                 run.answer(w, message)
-            if w in self.sender.failed or not proc.is_alive():
+            if self.senders[w].failed is not None or not proc.is_alive():
                 raise self._died(w)
             run.silent[w] = 0.0 if heard else run.silent[w] + dt
             if heard:
@@ -536,7 +539,7 @@ class WorkerPool(TilePool):
         p.join(timeout=1)
         code = p.exitcode
         if code is None:  # alive, but its pipe failed
-            why = self.sender.failed.get(w) if self.sender else None
+            why = self.senders[w].failed if w < len(self.senders) else None
             return WorkerError(f"worker process {w + 1} (pid {p.pid}) cannot be reached: {why}")
         how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
         return WorkerError(f"worker process {w + 1} (pid {p.pid}) died while rendering ({how})")
