@@ -70,7 +70,7 @@ HEARTBEAT_SECONDS = 0.5  # a worker tells the caller it runs, this often
 NO_PROGRESS_SECONDS = 60.0  # silence after which a worker is declared stuck (env overrides)
 START_SECONDS = 60.0  # the watchdog's limit for a worker never heard from yet
 STOP_SECONDS = 0.5  # a polite stop's wait before SIGKILL
-GAIN_SECONDS = 1.0  # workers start only for a job that would take longer in the caller (0: always)
+GAIN_SECONDS = 2.0  # workers start only for a job that would take longer in the caller (0: always)
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
