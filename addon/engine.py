@@ -60,7 +60,7 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
             LAST["status"] = "cancelled"
             self.update_stats("", "RayTree: cancelled")
             return
-        except (ValueError, MemoryError, core.WorkerError) as exc:
+        except (ValueError, MemoryError, core.ResourceError, core.WorkerError) as exc:
             self._fail(str(exc))
             return
         if not self._write_result(result, region):
@@ -83,10 +83,16 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
                     f"render region {col1 - col0} x {row1 - row0} pixels: nothing written"
                 )
                 return False
-            # Assigning a (pixels, 4) array works in Blender 3.4 and 5.0 (foreach_set does not
-            # in 3.4); Blender's rows run bottom-up.
+            # Blender's rows run bottom-up. foreach_set copies the buffer (Blender 5.0: 0.02 s
+            # at 1920x1080, where assigning the array element by element takes 8 s); Blender
+            # 3.4's wants one item per pixel and refuses (TypeError): assigning works there.
             part = result.image[row0:row1, col0:col1]
-            out.layers[0].passes["Combined"].rect = to_rgba_bottom_up(part).reshape(-1, 4)
+            rgba = to_rgba_bottom_up(part).reshape(-1, 4)
+            combined = out.layers[0].passes["Combined"]
+            try:
+                combined.rect.foreach_set(rgba.ravel())
+            except TypeError:
+                combined.rect = rgba
         finally:
             self.end_result(out)
         return True

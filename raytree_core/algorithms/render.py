@@ -37,6 +37,7 @@ def render(
     octree_min_polygons: int = MIN_POLYGONS,
     memory_limit="auto",
     region=None,
+    scheduler: str | None = None,
     **options,
 ):
     """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
@@ -50,7 +51,9 @@ def render(
     has it; the rest of the image is the background, polygon id -1. Before anything large is
     allocated, the memory the render needs is estimated (limits.check_memory) and ResourceError
     raised when it is over ``memory_limit`` (bytes, None for no limit; "auto":
-    RAYTREE_MEMORY_LIMIT or the memory the machine has available).
+    RAYTREE_MEMORY_LIMIT or the memory the machine has available). ``scheduler`` (a Dask
+    scheduler's address, "tcp://host:8786") runs the same tasks on that Dask cluster instead
+    (cluster.py).
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
@@ -70,19 +73,20 @@ def render(
         stats.extra["octree"] = search.info()
     stats.extra["workers"] = int(workers)
     ctx = RenderContext(scene, search, stats, Monitor(progress, cancel), region=region)
-    image, ids = _run(ctx, spec, mesh, workers, options)
+    image, ids = _run(ctx, spec, mesh, workers, scheduler, options)
     _blank_outside_region(ctx, image, ids)
     ctx.monitor.progress(1.0, "done")
     return _result(ctx, image, ids)
 
 
-def _run(ctx, spec, mesh, workers, options):
-    """The image and polygon ids of the algorithm's base, on worker processes if asked."""
-    if workers == 1:
+def _run(ctx, spec, mesh, workers, scheduler, options):
+    """The image and polygon ids of the algorithm's base, on worker processes or a Dask
+    cluster if asked."""
+    if workers == 1 and scheduler is None:
         return BASES[spec.base](ctx, spec, mesh, options)
-    from .parallel import WorkerPool
+    from .parallel import open_pool
 
-    with WorkerPool(ctx.scene, ctx.search, workers) as pool:
+    with open_pool(ctx.scene, ctx.search, workers, scheduler) as pool:
         ctx.pool = pool
         return BASES[spec.base](ctx, spec, mesh, options)
 

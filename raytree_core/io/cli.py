@@ -57,6 +57,7 @@ def _parser() -> OneLineParser:
     r.add_argument(
         "--workers", "-j", type=int, default=1, help="worker processes for the ray trees"
     )
+    r.add_argument("--scheduler", help="a Dask scheduler (tcp://HOST:8786) to render on")
     r.add_argument("--out", "-o", required=True, help="image: .png (8-bit sRGB) or .npy (float32)")
     r.add_argument("--stats", help="write the render's statistics as JSON")
     r.add_argument("--aov-polygon", help="write the int32 face index seen at each pixel (.npy)")
@@ -185,6 +186,7 @@ def _render_and_write(args) -> int:
         progress=None if args.quiet else progress_printer(sys.stderr, PROG),
         workers=args.workers,
         memory_limit=args.memory_limit,
+        scheduler=args.scheduler,
     )
     _write(args, result)
     return 0
