@@ -271,16 +271,6 @@ def no_progress_seconds() -> float:
     return value
 
 
-def open_pool(scene, search, workers: int, scheduler: str | None = None):
-    """The pool a render runs on: a Dask cluster when ``scheduler`` names one (cluster.py,
-    which imports Dask), else ``workers`` local processes."""
-    if scheduler is not None:
-        from .cluster import DaskPool
-
-        return DaskPool(scene, search, scheduler)
-    return WorkerPool(scene, search, workers)
-
-
 class TilePool:
     """What every pool of workers shares: the cutting of a job into tasks and the putting
     together of their results. ``_run(tasks, store, ctx, fraction, phase)`` is the pool's own

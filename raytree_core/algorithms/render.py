@@ -84,11 +84,22 @@ def _run(ctx, spec, mesh, workers, scheduler, options):
     cluster if asked."""
     if workers == 1 and scheduler is None:
         return BASES[spec.base](ctx, spec, mesh, options)
-    from .parallel import open_pool
-
-    with open_pool(ctx.scene, ctx.search, workers, scheduler) as pool:
+    with _open_pool(ctx.scene, ctx.search, workers, scheduler) as pool:
         ctx.pool = pool
         return BASES[spec.base](ctx, spec, mesh, options)
+
+
+def _open_pool(scene, search, workers, scheduler):
+    """The pool a render runs on: a Dask cluster when ``scheduler`` names one (cluster.py,
+    which imports Dask), else ``workers`` local processes (parallel.py). Both are imported
+    only when asked for: a render on one process starts no pool."""
+    if scheduler is not None:
+        from .cluster import DaskPool
+
+        return DaskPool(scene, search, scheduler)
+    from .parallel import WorkerPool
+
+    return WorkerPool(scene, search, workers)
 
 
 def _result(ctx, image, ids) -> RenderResult:
