@@ -28,8 +28,10 @@ import time
 
 import bpy
 import numpy as np
-from bpy.props import IntProperty, StringProperty
+from bpy.props import BoolProperty, IntProperty, StringProperty
 
+from . import jobs
+from . import report_folder as folders
 from .core import core
 from .cycles_report import (
     DEFAULT_SAMPLES,
@@ -48,8 +50,8 @@ from .cycles_report import (
     summary_line,
     write_report,
 )
-from .export import ExportError, export_scene
-from .rendering import write_own_image
+from .operators import export_for_render
+from .rendering import RenderFailed, write_own_image
 
 __all__ = [  # the report's names stay importable from here (scripts, tests)
     "DEFAULT_SAMPLES",
@@ -207,29 +209,28 @@ def render_cycles(scene, samples, folder):
 
 def export_both(context, warnings):
     """The scene contract as the paper's model and as the calibrated one (whose ambient and
-    background are the world's radiance, export.world_radiance)."""
-    depsgraph = context.evaluated_depsgraph_get()
+    background are the world's radiance, export.world_radiance), read from the render
+    depsgraph as F12 reads it (operators.export_for_render): what Cycles renders too."""
     try:
-        paper = export_scene(depsgraph, warnings, shading="paper")
-        more = []
-        calibrated = export_scene(depsgraph, more, shading="calibrated")
-        warnings.extend(w for w in more if w not in warnings)
-    except ExportError as exc:
+        (paper, calibrated), more = export_for_render(context, ("paper", "calibrated"))
+    except RenderFailed as exc:
         raise CompareError(str(exc)) from None
+    warnings.extend(w for w in more if w not in warnings)
     try:
         return core.load_scene(paper), core.load_scene(calibrated)
     except core.SceneError as exc:
         raise CompareError(str(exc)) from None
 
 
-def render_raytree(scenes, mesh=MESH):
-    """Each of (paper, calibrated) x (A, B n=mesh): records with image, ids and wall time."""
+def render_raytree(scenes, mesh=MESH, cancelled=None):
+    """Each of (paper, calibrated) x (A, B n=mesh): records with image, ids and wall time.
+    Plain data in and out (a job's thread runs it); ``cancelled`` polled by every render."""
     runs = []
     for shading, scene in scenes.items():
         for algorithm in ("A", "B"):
             kwargs = {"mesh": mesh} if algorithm == "B" else {}
             t0 = time.perf_counter()
-            result = core.render(scene, algorithm, **kwargs)
+            result = core.render(scene, algorithm, cancel=cancelled, **kwargs)
             seconds = time.perf_counter() - t0
             label = algorithm if algorithm == "A" else f"B n={mesh}"
             runs.append(
@@ -249,22 +250,26 @@ def render_raytree(scenes, mesh=MESH):
 # ---------------------------------------------------------------- the comparison
 
 
-def render_cycles_series(scene, depth, samples, reference_samples, step):
-    """The converged reference and one Cycles render per sample count, with every setting put
-    back afterwards: (reference, its seconds, records, the settings applied as plain values)."""
+def render_cycles_series(scene, depth, samples, reference_samples, out):
+    """The converged reference and one Cycles render per sample count, one render per step
+    (a generator: it yields the step's text before each render, so that a modal operator gets
+    control between them); every setting is put back afterwards, also when the generator is
+    closed early (Esc). Fills ``out`` with reference, ref_seconds, runs and applied."""
     folder = tempfile.mkdtemp(prefix="raytree-cycles-")
-    runs = []
+    runs = out["runs"] = []
     try:
         with SettingsGuard() as guard:
             settings = comparable_settings(
                 scene, depth, reference_samples, os.path.join(folder, "x")
             )
             guard.apply(settings)
-            applied = {f"{type(o).__name__}.{a}": _plain(getattr(o, a)) for o, a, _ in guard.saved}
-            step(f"Cycles reference, {reference_samples} samples")
-            reference, ref_seconds = render_cycles(scene, reference_samples, folder)
+            out["applied"] = {
+                f"{type(o).__name__}.{a}": _plain(getattr(o, a)) for o, a, _ in guard.saved
+            }
+            yield f"Cycles reference, {reference_samples} samples"
+            out["reference"], out["ref_seconds"] = render_cycles(scene, reference_samples, folder)
             for s in samples:
-                step(f"Cycles {s} samples")
+                yield f"Cycles {s} samples"
                 image, seconds = render_cycles(scene, s, folder)
                 runs.append(
                     {"renderer": "Cycles", "samples": s, "seconds": seconds, "image": image}
@@ -273,7 +278,6 @@ def render_cycles_series(scene, depth, samples, reference_samples, step):
         raise CompareError(f"Cycles render failed: {str(exc).strip().splitlines()[-1]}") from None
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    return reference, ref_seconds, runs, applied
 
 
 def _plain(value):
@@ -291,6 +295,50 @@ def _show(scene, results, images, out_dir):
     scene.raytree[SUMMARY_KEY] = summary_line(results)
 
 
+def comparison_steps(
+    context,
+    samples=DEFAULT_SAMPLES,
+    out_dir=None,
+    reference_samples=REFERENCE_SAMPLES,
+    mesh=MESH,
+):
+    """The whole comparison (module docstring) as steps: a generator that yields
+    ("thread", work) for RayTree's renders (plain data: work(progress, cancelled) may run in
+    a thread; what it returns is sent back) and ("step", text) before each Cycles render (on
+    the main thread, as Blender requires). Its return value is the results dict."""
+    samples = sample_counts(samples, reference_samples)
+    scene = context.scene
+    warnings = []
+    paper, calibrated = export_both(context, warnings)
+    scenes = {"paper": paper, "calibrated": calibrated}
+    raytree_runs = yield (
+        "thread",
+        lambda progress, cancelled: render_raytree(scenes, mesh, cancelled),
+    )
+    series = {}
+    for text in render_cycles_series(
+        scene, calibrated.max_depth, samples, reference_samples, series
+    ):
+        yield ("step", text)
+    reference = series["reference"]
+    check_same_size(reference, raytree_runs)
+    mask = compare_images(reference, series["runs"], raytree_runs)
+    results = summarise(
+        calibrated,
+        reference_samples,
+        series["ref_seconds"],
+        series["runs"],
+        raytree_runs,
+        mask,
+        bpy.data.filepath,
+    )
+    results.update(
+        cycles_settings=series["applied"], warnings=warnings, blender=bpy.app.version_string
+    )
+    _show(scene, results, make_images(reference, raytree_runs), out_dir)
+    return results
+
+
 def compare_cycles(
     context,
     samples=DEFAULT_SAMPLES,
@@ -299,68 +347,179 @@ def compare_cycles(
     mesh=MESH,
     progress=None,
 ):
-    """The whole comparison (module docstring); returns the results dict (images left out)."""
-    samples = sample_counts(samples, reference_samples)
-
-    def step(what):
-        if progress is not None:
-            progress(what)
-
-    scene = context.scene
-    warnings = []
-    step("RayTree")
-    paper, calibrated = export_both(context, warnings)
-    raytree_runs = render_raytree({"paper": paper, "calibrated": calibrated}, mesh)
-    reference, ref_seconds, cycles_runs, applied = render_cycles_series(
-        scene, calibrated.max_depth, samples, reference_samples, step
-    )
-    check_same_size(reference, raytree_runs)
-    mask = compare_images(reference, cycles_runs, raytree_runs)
-    results = summarise(
-        calibrated,
-        reference_samples,
-        ref_seconds,
-        cycles_runs,
-        raytree_runs,
-        mask,
-        bpy.data.filepath,
-    )
-    results.update(cycles_settings=applied, warnings=warnings, blender=bpy.app.version_string)
-    _show(scene, results, make_images(reference, raytree_runs), out_dir)
-    return results
+    """The whole comparison, blocking (scripts, tests); returns the results dict."""
+    steps = comparison_steps(context, samples, out_dir, reference_samples, mesh)
+    value = None
+    try:
+        while True:
+            kind, what = steps.send(value)
+            value = None
+            if kind == "thread":
+                if progress is not None:
+                    progress("RayTree")
+                value = what(lambda *_: None, lambda: False)
+            elif progress is not None:
+                progress(what)
+    except StopIteration as stop:
+        return stop.value
 
 
 # ---------------------------------------------------------------- the operator
 
 
 def report_folder(context):
-    """The panel's report folder with a 'cycles' subfolder; a temporary one for an unsaved
-    file (a '//' path has no meaning there)."""
+    """The panel's report folder's 'cycles' subfolder, made and marked (addon/report_folder.py);
+    a temporary one for an unsaved file (a '//' path has no meaning there)."""
     raw = context.scene.raytree.compare_dir
-    path = bpy.path.abspath(raw)
-    if path.startswith("//"):
-        path = os.path.join(tempfile.gettempdir(), "raytree_compare")
-    return os.path.join(path, "cycles")
+    if raw.startswith("//") and not bpy.data.filepath:
+        base = os.path.join(tempfile.gettempdir(), "raytree_compare")
+    else:
+        base = folders.resolve(raw, bpy.data.filepath)
+    return folders.claim(os.path.join(folders.claim(base), "cycles"))
+
+
+def estimate(context, samples, reference_samples, mesh=MESH):
+    """(seconds, how): RayTree's four renders from a small trial (mesh_compare.estimate), and
+    Cycles' from two trial renders at the full size, 1 and 4 samples: a fixed cost per render
+    (scene sync, BVH) plus a cost per sample, times the comparison's renders and samples."""
+    from .mesh_compare import estimate as raytree_estimate
+
+    (data,), _ = export_for_render(context, ("calibrated",))
+    rt_seconds, _ = raytree_estimate(data, [mesh], renders=[("A", 1), ("B", mesh)])
+    trial = {}
+    for _ in render_cycles_series(context.scene, data["max_depth"], [4], 1, trial):
+        pass
+    t1, t4 = trial["ref_seconds"], trial["runs"][0]["seconds"]
+    per_sample = max((t4 - t1) / 3, 0.0)
+    fixed = max(t1 - per_sample, 0.0)
+    counts = sample_counts(samples, reference_samples)
+    cycles = (len(counts) + 1) * fixed + (sum(counts) + reference_samples) * per_sample
+    how = (
+        f"RayTree {rt_seconds * 2:.1f} s (a small trial), Cycles {cycles:.1f} s "
+        f"(trials at 1 and 4 samples: {fixed:.2f} s a render + {per_sample:.3f} s a sample)"
+    )
+    return rt_seconds * 2 + cycles, how
 
 
 class RAYTREE_OT_compare_cycles(bpy.types.Operator):
     """Render the scene with Cycles (set up to be comparable) and with RayTree: error against
-    run time, the images "RayTree vs Cycles" and "RayTree - Cycles difference", and a report"""
+    run time, the images "RayTree vs Cycles" and "RayTree - Cycles difference", and a report.
+    From the panel it says first what it will cost, then runs step by step (Esc cancels)"""
 
     bl_idname = COMPARE_CYCLES_IDNAME
     bl_label = "Compare with Cycles"
 
     samples: StringProperty(name="Samples", default=",".join(map(str, DEFAULT_SAMPLES)))
     reference_samples: IntProperty(name="Reference Samples", default=REFERENCE_SAMPLES, min=1)
+    background: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+    estimate_text: StringProperty(default="", options={"HIDDEN", "SKIP_SAVE"})
 
-    def execute(self, context):
-        folder = report_folder(context)
+    _steps = _job = _timer = None
+
+    def invoke(self, context, event):
         try:
             samples = parse_samples(self.samples)
-            results = compare_cycles(context, samples, folder, self.reference_samples)
-        except CompareError as exc:
+            seconds, how = estimate(context, samples, self.reference_samples)
+        except (CompareError, RenderFailed) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
+        from .mesh_compare import duration
+
+        r = context.scene.render
+        pct = r.resolution_percentage
+        self.estimate_text = (
+            f"{r.resolution_x * pct // 100} x {r.resolution_y * pct // 100} px, "
+            f"{len(samples) + 1} Cycles renders and 4 RayTree renders: about "
+            f"{duration(seconds)}|{how}"
+        )
+        self.background = context.window is not None
+        return context.window_manager.invoke_props_dialog(self, width=560)
+
+    def draw(self, context):
+        col = self.layout.column(align=True)
+        for line in self.estimate_text.split("|"):
+            col.label(text=line)
+        col.label(text="Esc cancels between two renders (a Cycles render runs to its end).")
+        self.layout.prop(self, "samples")
+        self.layout.prop(self, "reference_samples")
+
+    def execute(self, context):
+        try:
+            folder = report_folder(context)
+            samples = parse_samples(self.samples)
+            if not (self.background and context.window is not None):
+                results = compare_cycles(context, samples, folder, self.reference_samples)
+                return self._finish(results, folder)
+            self._folder, self._done, self._total = folder, 0, len(samples) + 2
+            self._steps = comparison_steps(context, samples, folder, self.reference_samples)
+            self._advance(None)
+        except (CompareError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        except StopIteration as stop:
+            return self._finish(stop.value, folder)
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
+        self._timer = wm.event_timer_add(0.2, window=context.window)
+        wm.modal_handler_add(self)
+        self._status(context)
+        return {"RUNNING_MODAL"}
+
+    def _advance(self, value):
+        """The next step: a RayTree job started in a thread, or a Cycles render announced (it
+        runs at the next call, so that the interface first shows what is coming)."""
+        kind, what = self._steps.send(value)
+        self._done += 1
+        self._text = "RayTree renders" if kind == "thread" else what
+        self._job = jobs.Job(what).start() if kind == "thread" else None
+
+    def _status(self, context):
+        context.window_manager.progress_update(self._done / self._total)
+        context.workspace.status_text_set(
+            f"RayTree vs Cycles: {self._text} (step {self._done} of {self._total}), Esc to cancel"
+        )
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self.cancel(context)
+            self.report({"WARNING"}, "RayTree vs Cycles: cancelled (settings restored)")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        job = self._job
+        if job is not None and job.running:
+            return {"PASS_THROUGH"}
+        try:
+            if job is not None and job.error is not None:
+                raise job.error
+            self._advance(job.result if job is not None else None)
+        except StopIteration as stop:
+            self._stop_ui(context)
+            return self._finish(stop.value, self._folder)
+        except (CompareError, core.RenderCancelled, ValueError, core.WorkerError) as exc:
+            self.cancel(context)
+            self.report({"ERROR"}, f"RayTree vs Cycles: {exc}")
+            return {"CANCELLED"}
+        self._status(context)
+        return {"PASS_THROUGH"}
+
+    def _stop_ui(self, context):
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            context.window_manager.progress_end()
+            context.workspace.status_text_set(None)
+            self._timer = None
+
+    def cancel(self, context):
+        # Esc, or Blender dropping the handler: join the thread, then close the steps, which
+        # puts every Cycles setting back (SettingsGuard in render_cycles_series).
+        if self._job is not None:
+            self._job.cancel(wait=True)
+        if self._steps is not None:
+            self._steps.close()
+        self._stop_ui(context)
+
+    def _finish(self, results, folder):
         for text in results["warnings"]:
             self.report({"WARNING"}, text)
         self.report({"INFO"}, f"RayTree vs Cycles: {summary_line(results)} (report in {folder})")

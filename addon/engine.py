@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import bpy
 
+from . import jobs
 from .core import core
 from .props import label as algorithm_label
 from .rendering import RenderFailed, prepare, run_core, to_rgba_bottom_up, total_rays, total_seconds
@@ -21,11 +22,18 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
     bl_use_shading_nodes_custom = False
 
     def render(self, depsgraph):
+        # A panel button's render (addon/jobs.py): its algorithm, or only the export.
+        request = jobs.take()
+        if request is not None and request.export is not None:
+            request.outcome["export"] = request.export(depsgraph)
+            return
         LAST.clear()
         LAST["status"] = None
         scene = depsgraph.scene
         settings = scene.raytree
         algorithm, mesh = settings.algorithm, settings.mesh
+        if request is not None:
+            algorithm, mesh = request.algorithm, request.mesh
         label = algorithm_label(algorithm, mesh)
         warnings = []
         try:

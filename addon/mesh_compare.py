@@ -10,14 +10,20 @@ Python, error_vs_time.png. The add-on adds an image per render in bpy.data.image
 from __future__ import annotations
 
 import json
-import os
+import time
 
 import bpy
-from bpy.props import StringProperty
+from bpy.props import BoolProperty, StringProperty
 
-from .core import compare
+from . import jobs
+from . import report_folder as folders
+from .core import compare, core
+from .operators import export_for_render
 from .props import image_name, label, needs_mesh
-from .rendering import RenderFailed, prepare, write_own_image
+from .rendering import RenderFailed, write_own_image
+
+TRIAL_PIXELS = 64 * 48  # the estimate's trial image
+TRIAL_BUDGET_S = 1.0  # at most this long for the trial (the confirm dialog waits for it)
 
 
 def parse_sizes(text):
@@ -34,13 +40,58 @@ def parse_sizes(text):
 
 
 def report_folder(setting):
-    """The folder the user picked, absolute; '//' needs a saved .blend to mean anything."""
-    if setting.startswith("//") and not bpy.data.filepath:
-        raise ValueError(
-            f"report folder '{setting}' is relative to the .blend, which is not saved yet "
-            "(save it or pick an absolute folder)"
-        )
-    return os.path.abspath(bpy.path.abspath(setting))
+    """The folder the report goes into, made and marked (addon/report_folder.py's rule)."""
+    return folders.report_folder(setting, bpy.data.filepath)
+
+
+def configs(sizes):
+    """The comparison's renders in its order: A, then B and B-adaptive for each n."""
+    return [("A", 1)] + [("B", n) for n in sizes] + [("B-adaptive", n) for n in sizes]
+
+
+def _shrunk(data, pixels=TRIAL_PIXELS):
+    """A copy of the scene dict whose image has about ``pixels`` pixels, same aspect; and the
+    factor between the two pixel counts."""
+    cam = data["camera"]
+    w, h = int(cam["width"]), int(cam["height"])
+    k = min(1.0, (pixels / (w * h)) ** 0.5)
+    small = dict(data, camera=dict(cam, width=max(8, round(w * k)), height=max(8, round(h * k))))
+    sw, sh = small["camera"]["width"], small["camera"]["height"]
+    return small, (w * h) / (sw * sh)
+
+
+def estimate(data, sizes, budget=TRIAL_BUDGET_S, renders=None):
+    """What the comparison will cost, from a trial: the same renders on a copy of the scene
+    about 64 x 48 pixels large, as many as fit in ``budget`` seconds (the rest priced as A, the
+    dearest), scaled by the pixel count (a render's cost grows with its rays, one or more per
+    pixel). Returns (seconds, one line saying how it was estimated)."""
+    small, factor = _shrunk(data)
+    scene = core.load_scene(small)
+    times, t_start = {}, time.perf_counter()
+    for alg, n in renders:
+        if time.perf_counter() - t_start > budget and times:
+            break
+        t0 = time.perf_counter()
+        core.render(scene, alg, mesh=max(n, 2))
+        times[alg, n] = time.perf_counter() - t0
+    todo = len(renders) - len(times)
+    seconds = (sum(times.values()) + todo * times["A", 1]) * factor
+    cam = small["camera"]
+    how = (
+        f"from a trial of {len(times)} of the {len(times) + todo} renders at "
+        f"{cam['width']} x {cam['height']} px, scaled by the pixel count"
+    )
+    return seconds, how
+
+
+def duration(seconds):
+    """'45 s', '2 min 20 s', '1 h 5 min': an estimate needs no more digits."""
+    s = round(seconds)
+    if s < 60:
+        return f"{max(s, 1)} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60} s"
+    return f"{s // 3600} h {s % 3600 // 60} min"
 
 
 STYLES = ("o-", "s--", "^-.", "d:")  # the plot's curves, one per algorithm with a mesh size
@@ -98,51 +149,157 @@ def summary_lines(results):
     return lines
 
 
+def comparison_work(scene, sizes, folder, done):
+    """The comparison as a job's work (addon/jobs.py): plain data in, plain data out; each
+    render's image is appended to ``done`` for the main thread to put into Blender."""
+
+    def work(progress, cancelled):
+        return compare.compare_mesh_sizes(
+            scene,
+            sizes=sizes,
+            out_dir=folder,
+            plot=_plot_function(),
+            progress=progress,
+            on_result=lambda alg, n, result: done.append((alg, n, result.image)),
+            cancel=cancelled,
+        )
+
+    return work
+
+
 class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
     """Render A, and B and B-adaptive for n = 2 to 8: error against time, an image per n, and
-    the report files (results.json, report.md, heat maps) in the report folder"""
+    the report files (results.json, report.md, heat maps) in the report folder. From the panel
+    it says first what it will cost, then runs in the background (Esc cancels)"""
 
     bl_idname = "raytree.compare_mesh_sizes"
     bl_label = "Compare Mesh Sizes"
 
     sizes: StringProperty(name="Sizes", default="2,3,4,5,6,7,8")
+    # Set by invoke: execute then runs in the background (the confirm dialog calls execute).
+    background: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
+    estimate_text: StringProperty(default="", options={"HIDDEN", "SKIP_SAVE"})
 
-    def execute(self, context):
-        settings = context.scene.raytree
-        wm = context.window_manager
+    _job = None
+    _timer = None
+
+    def _setup(self, context):
+        """(sizes, folder, core scene) or None after reporting the one line that says why."""
         try:
             sizes = parse_sizes(self.sizes)
-            folder = report_folder(settings.compare_dir)
-            _, scene = prepare(context.evaluated_depsgraph_get(), [])
-        except (ValueError, RenderFailed) as exc:
+            folder = report_folder(context.scene.raytree.compare_dir)
+            (data,), warnings = export_for_render(context)
+            scene = core.load_scene(data)
+        except (ValueError, RenderFailed, core.SceneError) as exc:
             self.report({"ERROR"}, str(exc))
+            return None
+        for text in warnings:
+            self.report({"WARNING"}, text)
+        return sizes, folder, scene, data
+
+    def invoke(self, context, event):
+        setup = self._setup(context)
+        if setup is None:
             return {"CANCELLED"}
-        images = {}
+        sizes, _, scene, data = setup
+        seconds, how = estimate(data, sizes)
+        cam = data["camera"]
+        self.estimate_text = (
+            f"{len(configs(sizes))} renders of {cam['width']} x {cam['height']} px, "
+            f"{len(scene.polygons):,} polygons: about {duration(seconds)}|{how}"
+        )
+        self.background = context.window is not None
+        return context.window_manager.invoke_props_dialog(self, width=460)
 
-        def keep(algorithm, n, result):
-            name = image_name(algorithm, n)
-            images[name] = write_own_image(name, result.image).name
+    def draw(self, context):
+        col = self.layout.column(align=True)
+        for line in self.estimate_text.split("|"):
+            col.label(text=line)
+        col.label(text="It runs in the background: Esc cancels.")
+        self.layout.prop(self, "sizes")
 
+    def execute(self, context):
+        setup = self._setup(context)
+        if setup is None:
+            return {"CANCELLED"}
+        sizes, folder, scene, _ = setup
+        self._folder, self._done = folder, []
+        self._job = jobs.Job(comparison_work(scene, sizes, folder, self._done))
+        if self.background and context.window is not None:
+            self._job.start()
+            wm = context.window_manager
+            wm.progress_begin(0.0, 1.0)
+            self._timer = wm.event_timer_add(0.2, window=context.window)
+            wm.modal_handler_add(self)
+            return {"RUNNING_MODAL"}
+        # Blocking (scripts, background mode): the same work, in this thread.
+        wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
         try:
-            results = compare.compare_mesh_sizes(
-                scene,
-                sizes=sizes,
-                out_dir=folder,
-                plot=_plot_function(),
-                progress=lambda f, _p: wm.progress_update(f),
-                on_result=keep,
-            )
-        except OSError as exc:
-            self.report({"ERROR"}, f"cannot write to '{folder}': {exc.strerror or exc}")
-            return {"CANCELLED"}
+            self._job.run_here()
         finally:
             wm.progress_end()
-        lines = summary_lines(results)
-        settings.last_compare = json.dumps(
-            {"folder": folder, "lines": lines, "images": list(images.values())}
+        return self._finish(context)
+
+    def modal(self, context, event):
+        if event.type == "ESC":
+            self.cancel(context)  # the core stops within one chunk of work; joined here
+            self.report({"WARNING"}, "RayTree: comparison cancelled (no report written)")
+            return {"CANCELLED"}
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        self._keep_images()
+        job = self._job
+        context.window_manager.progress_update(job.fraction)
+        context.workspace.status_text_set(
+            f"RayTree: comparing mesh sizes, {job.text} ({job.fraction:.0%}), Esc to cancel"
         )
-        self.report({"INFO"}, f"RayTree: compared {len(lines)} renders, report in {folder}")
+        if job.running:
+            return {"PASS_THROUGH"}
+        self._stop_ui(context)
+        return self._finish(context)
+
+    def _keep_images(self):
+        while self._done:
+            alg, n, image = self._done.pop(0)
+            write_own_image(image_name(alg, n), image)
+
+    def _stop_ui(self, context):
+        wm = context.window_manager
+        if self._timer is not None:
+            wm.event_timer_remove(self._timer)
+            self._timer = None
+            wm.progress_end()
+            context.workspace.status_text_set(None)
+
+    def cancel(self, context):
+        # Also what Blender calls when it drops the handler (file loaded, window closed): the
+        # thread never outlives the operator.
+        if self._job is not None:
+            self._job.cancel(wait=True)
+        self._stop_ui(context)
+
+    def _finish(self, context):
+        self._keep_images()
+        job = self._job
+        if isinstance(job.error, (core.RenderCancelled, jobs.JobCancelled)):
+            self.report({"WARNING"}, "RayTree: comparison cancelled (no report written)")
+            return {"CANCELLED"}
+        if isinstance(job.error, OSError):
+            err = job.error
+            self.report({"ERROR"}, f"cannot write to '{self._folder}': {err.strerror or err}")
+            return {"CANCELLED"}
+        if job.error is not None:
+            self.report({"ERROR"}, f"RayTree: {type(job.error).__name__}: {job.error}")
+            return {"CANCELLED"}
+        lines = summary_lines(job.result)
+        images = [image_name(r["algorithm"], r["mesh"]) for r in job.result["records"]]
+        context.scene.raytree.last_compare = json.dumps(
+            {"folder": self._folder, "lines": lines, "images": images}
+        )
+        self.report({"INFO"}, f"RayTree: compared {len(lines)} renders, report in {self._folder}")
+        for area in context.screen.areas if context.screen else ():
+            area.tag_redraw()
         return {"FINISHED"}
 
 

@@ -7,24 +7,16 @@ in cycles_compare.py.
 from __future__ import annotations
 
 import json
-import threading
 
 import bpy
 from bpy.props import EnumProperty, IntProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
+from . import engine, jobs
 from .core import core, imageio
 from .export import ExportError, export_scene
 from .props import ALGORITHMS, DEFAULT_ALGORITHM, image_name
-from .rendering import (
-    CANCEL,
-    RenderFailed,
-    prepare,
-    run_core,
-    total_rays,
-    total_seconds,
-    write_own_image,
-)
+from .rendering import CANCEL, RenderFailed, total_rays, total_seconds, write_own_image
 
 
 def scene_json_text(data):
@@ -58,8 +50,81 @@ def _store_last(context, name, stats):
     settings.last_summary = f"{name}: {rays:,} rays, {seconds:.2f} s"
 
 
+class EngineSwitch:
+    """The scene's render engine set to RayTree for one render and put back afterwards (a
+    script may call the buttons' operators with another engine chosen)."""
+
+    def __init__(self, scene):
+        self.render, self.old = scene.render, scene.render.engine
+
+    def __enter__(self):
+        self.render.engine = "RAYTREE"
+        return self
+
+    def __exit__(self, *exc):
+        if self.render.engine != self.old:
+            self.render.engine = self.old
+        return False
+
+
+def render_blocking(context, req):
+    """``bpy.ops.render.render()`` (blocking) through the RayTree engine with ``req``: the
+    render depsgraph, as F12. Returns the engine's record of the render (engine.LAST)."""
+    engine.LAST.clear()
+    with EngineSwitch(context.scene):
+        jobs.request(req)
+        try:
+            bpy.ops.render.render()
+        except RuntimeError as exc:  # the engine's own error report, raised by bpy.ops
+            engine.LAST.setdefault("status", "error")
+            engine.LAST.setdefault("message", str(exc).strip().splitlines()[-1])
+        finally:
+            jobs.drop(req)
+    return dict(engine.LAST)
+
+
+def export_for_render(context, shadings=(None,)):
+    """The scene contract as F12 would render it (the render depsgraph, through the engine with
+    an export-only request): one dict per shading, and the warnings. RenderFailed on errors."""
+
+    def export(depsgraph):
+        warnings, out = [], []
+        try:
+            for shading in shadings:
+                out.append(export_scene(depsgraph, warnings, shading=shading))
+        except ExportError as exc:
+            return {"error": str(exc)}
+        return {"scenes": out, "warnings": warnings}
+
+    req = jobs.EngineRequest(export=export)
+    render_blocking(context, req)
+    got = req.outcome.get("export")
+    if got is None:
+        raise RenderFailed("the RayTree engine did not run (is another render in progress?)")
+    if "error" in got:
+        raise RenderFailed(got["error"])
+    return got["scenes"], got["warnings"]
+
+
+def _outcome(op, context, last):
+    """Report the engine's render and keep its image: the operator's return value."""
+    status = last.get("status")
+    if status == "cancelled":
+        op.report({"WARNING"}, "RayTree render cancelled")
+        return {"CANCELLED"}
+    if status != "ok":
+        op.report({"ERROR"}, f"RayTree: {last.get('message', 'the render did not run')}")
+        return {"CANCELLED"}
+    name = image_name(op.algorithm, op.mesh)
+    img = write_own_image(name, last["result"].image)
+    _store_last(context, img.name, last["result"].stats)
+    op.report({"INFO"}, context.scene.raytree.last_summary)
+    return {"FINISHED"}
+
+
 class RAYTREE_OT_render(bpy.types.Operator):
-    """Render the scene with RayTree into the image "RayTree A" / "RayTree B n=4" (Esc cancels)"""
+    """Render the scene with RayTree's algorithm into Render Result (as F12, Esc cancels) and
+    into the image "RayTree A" / "RayTree B n=4" """
 
     bl_idname = "raytree.render"
     bl_label = "Render with RayTree"
@@ -68,111 +133,48 @@ class RAYTREE_OT_render(bpy.types.Operator):
     algorithm: EnumProperty(name="Algorithm", items=ALGORITHMS, default=DEFAULT_ALGORITHM)
     mesh: IntProperty(name="Mesh Size", default=4, min=2, max=64)
 
-    _thread = None
     _timer = None
-
-    def _prepare(self, context):
-        warnings = []
-        data, scene = prepare(context.evaluated_depsgraph_get(), warnings)
-        for text in warnings:
-            self.report({"WARNING"}, text)
-        return data, scene
-
-    def _finish(self, context, result):
-        name = image_name(self.algorithm, self.mesh)
-        img = write_own_image(name, result.image)
-        _store_last(context, img.name, result.stats)
-        self.report({"INFO"}, context.scene.raytree.last_summary)
+    _req = None
 
     def execute(self, context):
         # Blocking: scripts, background mode and the Python console.
-        try:
-            _, scene = self._prepare(context)
-            wm = context.window_manager
-            wm.progress_begin(0.0, 1.0)
-            try:
-                result = run_core(
-                    scene,
-                    self.algorithm,
-                    self.mesh,
-                    lambda f, _p: wm.progress_update(f),
-                    workers=context.scene.raytree.workers,
-                )
-            finally:
-                wm.progress_end()
-        except RenderFailed as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        except core.RenderCancelled:
-            self.report({"WARNING"}, "RayTree render cancelled")
-            return {"CANCELLED"}
-        except (ValueError, core.WorkerError) as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        self._finish(context, result)
-        return {"FINISHED"}
+        return _outcome(self, context, render_blocking(context, self._request()))
+
+    def _request(self):
+        return jobs.EngineRequest(algorithm=self.algorithm, mesh=self.mesh)
 
     def invoke(self, context, event):
-        # From a button: the core runs in a thread (it only sees the exported dict, never bpy)
-        # so that the interface stays alive and Esc cancels between chunks.
-        try:
-            _, scene = self._prepare(context)
-        except RenderFailed as exc:
-            self.report({"ERROR"}, str(exc))
-            return {"CANCELLED"}
-        workers = context.scene.raytree.workers  # read here: the thread must not touch bpy
-        self._cancel = threading.Event()
-        self._outcome = {}
-        self._progress = [0.0, ""]
-
-        def work():
-            try:
-                self._outcome["result"] = run_core(
-                    scene,
-                    self.algorithm,
-                    self.mesh,
-                    lambda f, p: self._progress.__setitem__(slice(0, 2), [f, p]),
-                    self._cancel.is_set,
-                    workers,
-                )
-            except BaseException as exc:  # handed to the main thread, reported there
-                self._outcome["error"] = exc
-
-        self._thread = threading.Thread(target=work, daemon=True)
-        self._thread.start()
+        # From a button: Blender's own render job (bpy.ops.render.render INVOKE), so the
+        # render window shows it, Esc there or in the main window stops it, and the interface
+        # stays alive; this operator only waits for the job and keeps the image.
+        if context.window is None or context.scene.render.engine != "RAYTREE":
+            return self.execute(context)
+        engine.LAST.clear()
+        self._req = jobs.request(self._request())
+        started = bpy.ops.render.render("INVOKE_DEFAULT")
+        if "RUNNING_MODAL" not in started:
+            jobs.drop(self._req)
+            return _outcome(self, context, dict(engine.LAST))
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.modal_handler_add(self)
-        wm.progress_begin(0.0, 1.0)
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event):
-        if event.type == "ESC":
-            self._cancel.set()
-        if event.type != "TIMER":
-            return {"PASS_THROUGH"} if event.type != "ESC" else {"RUNNING_MODAL"}
-        wm = context.window_manager
-        wm.progress_update(self._progress[0])
-        context.workspace.status_text_set(
-            f"RayTree {image_name(self.algorithm, self.mesh)}: {self._progress[1]} "
-            f"{self._progress[0]:.0%} (Esc to cancel)"
-        )
-        if self._thread.is_alive():
-            return {"RUNNING_MODAL"}
-        wm.event_timer_remove(self._timer)
-        wm.progress_end()
-        context.workspace.status_text_set(None)
-        error = self._outcome.get("error")
-        if isinstance(error, core.RenderCancelled):
-            self.report({"WARNING"}, "RayTree render cancelled")
-            return {"CANCELLED"}
-        if error is not None:
-            self.report({"ERROR"}, f"RayTree: {error}")
-            return {"CANCELLED"}
-        self._finish(context, self._outcome["result"])
+        # Every event passes through: Esc belongs to Blender's render job.
+        if event.type != "TIMER" or bpy.app.is_job_running("RENDER"):
+            return {"PASS_THROUGH"}
+        self.cancel(context)
+        result = _outcome(self, context, dict(engine.LAST))
         for area in context.screen.areas:
             area.tag_redraw()
-        return {"FINISHED"}
+        return result
+
+    def cancel(self, context):
+        jobs.drop(getattr(self, "_req", None))
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            self._timer = None
 
 
 class RAYTREE_OT_cancel(bpy.types.Operator):

@@ -74,11 +74,12 @@ def compare_mesh_sizes(
     progress=None,
     table1_mesh=4,
     on_result=None,
+    cancel=None,
 ) -> dict:
     """Renders A, then B (and B-adaptive) for each n in ``sizes``; returns the results dict.
 
     ``on_result(algorithm, n, result)``, when given, receives each render (the Blender add-on
-    keeps its image)."""
+    keeps its image); ``cancel()`` is polled by every render (RenderCancelled)."""
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     sizes = [int(n) for n in sizes]
@@ -94,7 +95,7 @@ def compare_mesh_sizes(
         if progress is not None:
             progress(k / total, what)
 
-    first, best = _timed_rounds(scene, configs, rounds, step, on_result)
+    first, best = _timed_rounds(scene, configs, rounds, step, on_result, cancel)
     ref, t_ref = first["A", 1], best["A", 1]
     band = silhouette_band(ref.polygon_ids)
     records = [_record(alg, n, first[alg, n], best[alg, n], ref, t_ref, band) for alg, n in configs]
@@ -118,7 +119,7 @@ def compare_mesh_sizes(
     return results
 
 
-def _timed_rounds(scene, configs, rounds, step, on_result):
+def _timed_rounds(scene, configs, rounds, step, on_result, cancel=None):
     """Each render's time is its best over ``rounds`` runs, taken in rounds (A, every B, then
     again): a slow spell of the machine then touches every render alike instead of all the
     runs of one, so the ratios between them hold steadier. The results kept are those of the
@@ -128,7 +129,7 @@ def _timed_rounds(scene, configs, rounds, step, on_result):
         for k, (alg, n) in enumerate(configs):
             step(r * len(configs) + k, f"{alg} n={n}" + (f", run {r + 1}" if rounds > 1 else ""))
             t0 = time.perf_counter()
-            res = render(scene, algorithm=alg, mesh=n)
+            res = render(scene, algorithm=alg, mesh=n, cancel=cancel)
             best[alg, n] = min(best.get((alg, n), np.inf), time.perf_counter() - t0)
             if r == 0:
                 first[alg, n] = res
