@@ -51,6 +51,7 @@ from .cycles_report import (
     write_report,
 )
 from .operators import export_for_render
+from .registration import classes_factory
 from .rendering import RenderFailed, write_own_image
 
 __all__ = [  # the report's names stay importable from here (scripts, tests)
@@ -290,7 +291,7 @@ def _show(scene, results, images, out_dir):
     """The report files, Blender's two images and the panel's summary line."""
     if out_dir is not None:
         write_report(results, images, out_dir)
-    write_own_image(SIDE_BY_SIDE_IMAGE, images["side_by_side"])
+    write_own_image(SIDE_BY_SIDE_IMAGE, images["labelled"])
     write_own_image(DIFFERENCE_IMAGE, images["difference_linear"])
     scene.raytree[SUMMARY_KEY] = summary_line(results)
 
@@ -335,7 +336,8 @@ def comparison_steps(
     results.update(
         cycles_settings=series["applied"], warnings=warnings, blender=bpy.app.version_string
     )
-    _show(scene, results, make_images(reference, raytree_runs), out_dir)
+    labels = (f"Cycles {reference_samples} samples", "calibrated A", "paper A")
+    _show(scene, results, make_images(reference, raytree_runs, labels), out_dir)
     return results
 
 
@@ -527,4 +529,4 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
 
 
 classes = (RAYTREE_OT_compare_cycles,)
-register, unregister = bpy.utils.register_classes_factory(classes)
+register, unregister = classes_factory(classes)

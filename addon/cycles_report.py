@@ -138,24 +138,112 @@ def summary_line(results):
 # ---------------------------------------------------------------- images and files
 
 
+# A 5 x 7 bitmap font (the classic LCD character shapes), one string of 7 rows per glyph: the
+# side-by-side image gets its labels without PIL or matplotlib (Debian's Blender has neither).
+GLYPHS = {
+    "A": "01110 10001 10001 11111 10001 10001 10001",
+    "B": "11110 10001 10001 11110 10001 10001 11110",
+    "C": "01110 10001 10000 10000 10000 10001 01110",
+    "D": "11100 10010 10001 10001 10001 10010 11100",
+    "E": "11111 10000 10000 11110 10000 10000 11111",
+    "F": "11111 10000 10000 11110 10000 10000 10000",
+    "G": "01110 10001 10000 10111 10001 10001 01111",
+    "H": "10001 10001 10001 11111 10001 10001 10001",
+    "I": "01110 00100 00100 00100 00100 00100 01110",
+    "J": "00111 00010 00010 00010 00010 10010 01100",
+    "K": "10001 10010 10100 11000 10100 10010 10001",
+    "L": "10000 10000 10000 10000 10000 10000 11111",
+    "M": "10001 11011 10101 10101 10001 10001 10001",
+    "N": "10001 10001 11001 10101 10011 10001 10001",
+    "O": "01110 10001 10001 10001 10001 10001 01110",
+    "P": "11110 10001 10001 11110 10000 10000 10000",
+    "Q": "01110 10001 10001 10001 10101 10010 01101",
+    "R": "11110 10001 10001 11110 10100 10010 10001",
+    "S": "01111 10000 10000 01110 00001 00001 11110",
+    "T": "11111 00100 00100 00100 00100 00100 00100",
+    "U": "10001 10001 10001 10001 10001 10001 01110",
+    "V": "10001 10001 10001 10001 10001 01010 00100",
+    "W": "10001 10001 10001 10101 10101 10101 01010",
+    "X": "10001 10001 01010 00100 01010 10001 10001",
+    "Y": "10001 10001 10001 01010 00100 00100 00100",
+    "Z": "11111 00001 00010 00100 01000 10000 11111",
+    "0": "01110 10001 10011 10101 11001 10001 01110",
+    "1": "00100 01100 00100 00100 00100 00100 01110",
+    "2": "01110 10001 00001 00010 00100 01000 11111",
+    "3": "11111 00010 00100 00010 00001 10001 01110",
+    "4": "00010 00110 01010 10010 11111 00010 00010",
+    "5": "11111 10000 11110 00001 00001 10001 01110",
+    "6": "00110 01000 10000 11110 10001 10001 01110",
+    "7": "11111 00001 00010 00100 01000 01000 01000",
+    "8": "01110 10001 10001 01110 10001 10001 01110",
+    "9": "01110 10001 10001 01111 00001 00010 01100",
+    " ": "00000 00000 00000 00000 00000 00000 00000",
+    "-": "00000 00000 00000 11111 00000 00000 00000",
+    "=": "00000 00000 11111 00000 11111 00000 00000",
+    ".": "00000 00000 00000 00000 00000 01100 01100",
+    ",": "00000 00000 00000 00000 01100 00100 01000",
+    "/": "00001 00001 00010 00100 01000 10000 10000",
+    "|": "00100 00100 00100 00100 00100 00100 00100",
+}
+GLYPH_W, GLYPH_H = 5, 7
+
+
+def text_mask(text, scale=1):
+    """(7 scale, 6 scale len - scale) booleans: ``text`` in the 5 x 7 font, upper-cased, one
+    blank column between letters; characters the font lacks are drawn as a space."""
+    rows = []
+    for ch in text.upper():
+        glyph = GLYPHS.get(ch, GLYPHS[" "]).split()
+        rows.append(np.array([[c == "1" for c in r] for r in glyph], dtype=bool))
+        rows.append(np.zeros((GLYPH_H, 1), dtype=bool))
+    mask = np.concatenate(rows[:-1], axis=1) if rows else np.zeros((GLYPH_H, 0), dtype=bool)
+    return np.kron(mask, np.ones((scale, scale), dtype=bool))
+
+
+def label_band(labels, widths, gap, ink=1.0, paper=0.05):
+    """A band above panels ``widths`` wide separated by ``gap`` columns, each panel's label
+    centred over it (cut to the panel's width), as linear RGB."""
+    scale = max(1, min(widths) // 160 + 1)
+    pad = 2 * scale
+    height = GLYPH_H * scale + 2 * pad
+    band = np.full((height, sum(widths) + gap * (len(widths) - 1), 3), paper, dtype=np.float32)
+    x = 0
+    for text, w in zip(labels, widths, strict=True):
+        mask = text_mask(text, scale)[:, : max(w - 2, 0)]
+        left = x + (w - mask.shape[1]) // 2
+        band[pad : pad + mask.shape[0], left : left + mask.shape[1]][mask] = ink
+        x += w + gap
+    return band
+
+
 def srgb_to_linear(c):
     """The sRGB transfer function inverted (IEC 61966-2-1), for values in 0..1."""
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def make_images(reference, raytree_runs):
-    """Cycles | calibrated A | paper A side by side (linear), and |calibrated A - Cycles|."""
+def make_images(reference, raytree_runs, labels=("Cycles", "calibrated A", "paper A")):
+    """Cycles | calibrated A | paper A side by side (linear), the same with ``labels`` drawn
+    above each ("labelled": the PNG and Blender's image), and |calibrated A - Cycles|."""
     get = {(r["shading"], r["algorithm"]): r["image"] for r in raytree_runs}
     cal, pap = get[("calibrated", "A")], get[("paper", "A")]
     h = reference.shape[0]
     gap = np.full((h, 2, 3), 0.5, dtype=np.float32)
     side = np.concatenate([reference, gap, cal, gap, pap], axis=1).astype(np.float32)
+    w = reference.shape[1]
+    band = label_band(labels, [w, cal.shape[1], pap.shape[1]], gap.shape[1])
+    labelled = np.concatenate([band, side], axis=0)
     diff = np.abs(cal.astype(np.float64) - reference).max(axis=-1)
     scale = float(max(diff.max(), 1e-12))
     heat = compare.heat_map(diff, scale)
     # The heat map as linear values, so that Blender's sRGB display shows the PNG's colours.
     linear = srgb_to_linear(heat / 255.0).astype(np.float32)
-    return {"side_by_side": side, "difference": heat, "difference_linear": linear, "scale": scale}
+    return {
+        "side_by_side": side,
+        "labelled": labelled,
+        "difference": heat,
+        "difference_linear": linear,
+        "scale": scale,
+    }
 
 
 def finite(value):
@@ -176,7 +264,7 @@ def write_report(results, images, out_dir):
         io = imageio
         io.write_bytes(
             os.path.join(out_dir, "side_by_side.png"),
-            io.png_bytes(io.to_8bit(images["side_by_side"])),
+            io.png_bytes(io.to_8bit(images.get("labelled", images["side_by_side"]))),
         )
         io.write_bytes(os.path.join(out_dir, "difference.png"), io.png_bytes(images["difference"]))
         results["difference_scale"] = images["scale"]

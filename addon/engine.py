@@ -7,6 +7,7 @@ import bpy
 from . import jobs
 from .core import core
 from .props import label as algorithm_label
+from .registration import classes_factory
 from .rendering import RenderFailed, prepare, run_core, to_rgba_bottom_up, total_rays, total_seconds
 
 # The last F12 render, for the headless script and the panel: status is "ok", "error" or
@@ -106,7 +107,7 @@ COMPAT_PANELS = (
 )
 _added_to = []
 classes = (RayTreeRenderEngine,)
-_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+_register_classes, _unregister_classes = classes_factory(classes)
 
 
 def register():

@@ -20,6 +20,7 @@ from . import report_folder as folders
 from .core import compare, core
 from .operators import export_for_render
 from .props import image_name, label, needs_mesh
+from .registration import classes_factory
 from .rendering import RenderFailed, write_own_image
 
 TRIAL_PIXELS = 64 * 48  # the estimate's trial image
@@ -64,7 +65,9 @@ def estimate(data, sizes, budget=TRIAL_BUDGET_S, renders=None):
     """What the comparison will cost, from a trial: the same renders on a copy of the scene
     about 64 x 48 pixels large, as many as fit in ``budget`` seconds (the rest priced as A, the
     dearest), scaled by the pixel count (a render's cost grows with its rays, one or more per
-    pixel). Returns (seconds, one line saying how it was estimated)."""
+    pixel). ``renders``: (algorithm, n) pairs, the comparison's by default. Returns (seconds,
+    one line saying how it was estimated)."""
+    renders = configs(sizes) if renders is None else renders
     small, factor = _shrunk(data)
     scene = core.load_scene(small)
     times, t_start = {}, time.perf_counter()
@@ -312,4 +315,4 @@ def last_comparison(settings):
 
 
 classes = (RAYTREE_OT_compare_mesh_sizes,)
-register, unregister = bpy.utils.register_classes_factory(classes)
+register, unregister = classes_factory(classes)

@@ -16,6 +16,7 @@ from . import engine, jobs
 from .core import core, imageio
 from .export import ExportError, export_scene
 from .props import ALGORITHMS, DEFAULT_ALGORITHM, image_name
+from .registration import classes_factory
 from .rendering import CANCEL, RenderFailed, total_rays, total_seconds, write_own_image
 
 
@@ -221,4 +222,4 @@ classes = (
     RAYTREE_OT_cancel,
     RAYTREE_OT_export_scene,
 )
-register, unregister = bpy.utils.register_classes_factory(classes)
+register, unregister = classes_factory(classes)

@@ -14,6 +14,7 @@ from bpy.props import (
 )
 
 from .core import table
+from .registration import classes_factory, remove_property
 
 # The enum offers every algorithm of the core's table (A and B of the paper, B-adaptive, C and D
 # with the octree), in the table's order; a row added there appears here with no change.
@@ -150,11 +151,32 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
     last_compare: StringProperty(name="Last Comparison", default="")
 
 
+OVERRIDE_KEYS = ("ka", "kd", "ks", "shininess", "kt", "ior")
+
+
+def start_override_from_mapped(settings, _context):
+    """Ticking Override starts from the coefficients the panel showed (those mapped from the
+    material), not from the properties' defaults: the user edits what they saw."""
+    if not settings.use_override:
+        return
+    from .export import material_to_paper  # here: export reads these settings
+
+    settings["use_override"] = False  # the mapping reads it; set raw, no update called again
+    try:
+        mapped = material_to_paper(settings.id_data, [])
+    finally:
+        settings["use_override"] = True
+    for key in OVERRIDE_KEYS:
+        setattr(settings, key, float(mapped[key]))
+
+
 class RayTreeMaterialSettings(bpy.types.PropertyGroup):
     use_override: BoolProperty(
         name="Override",
         default=False,
-        description="Use these coefficients instead of the ones mapped from the material",
+        description="Use these coefficients instead of the ones mapped from the material "
+        "(ticking it starts from the mapped ones)",
+        update=start_override_from_mapped,
     )
     ka: FloatProperty(name="ka", default=1.0, min=0.0, soft_max=1.0, description="Ambient")
     kd: FloatProperty(name="kd", default=0.7, min=0.0, soft_max=1.0, description="Diffuse")
@@ -173,7 +195,7 @@ class RayTreeMaterialSettings(bpy.types.PropertyGroup):
 
 
 classes = (RayTreeSceneSettings, RayTreeMaterialSettings)
-_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+_register_classes, _unregister_classes = classes_factory(classes)
 
 
 def register():
@@ -183,6 +205,6 @@ def register():
 
 
 def unregister():
-    del bpy.types.Material.raytree
-    del bpy.types.Scene.raytree
+    remove_property(bpy.types.Material, "raytree")
+    remove_property(bpy.types.Scene, "raytree")
     _unregister_classes()

@@ -8,7 +8,8 @@ from . import engine
 from .core import table
 from .export import material_to_paper
 from .mesh_compare import last_comparison
-from .props import image_name, label, needs_mesh
+from .props import label
+from .registration import classes_factory
 
 
 class RayTreePanel:
@@ -32,9 +33,8 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         s = context.scene.raytree
         col = layout.column()
         col.prop(s, "algorithm", text="F12 Algorithm")
-        sub = col.column()
-        sub.active = needs_mesh(s.algorithm)
-        sub.prop(s, "mesh")
+        # Always active: the B buttons below use it whatever F12's algorithm is.
+        col.prop(s, "mesh", text="Mesh Size (B)")
         col.prop(s, "max_depth")
         col.prop(s, "visibility")
         col.prop(s, "shading")
@@ -75,9 +75,13 @@ class RAYTREE_PT_buttons(RayTreeRenderSubPanel, bpy.types.Panel):
                 op.algorithm, op.mesh = a.identifier, s.mesh
         box = layout.box()
         if s.last_summary:
-            box.label(text=s.last_summary, icon="INFO")
+            # Two lines, so that the default Properties width shows all of it.
+            name, _, numbers = s.last_summary.partition(": ")
+            box.label(text=name, icon="INFO")
+            box.label(text=numbers)
+            box.label(text="Shown in the render window (Render Result); F11 shows it again")
         else:
-            box.label(text="No RayTree render yet: images go to " + image_name(s.algorithm, s.mesh))
+            box.label(text="No RayTree render yet")
         last = engine.LAST
         if last.get("status") == "ok":
             box.label(text=f"Last F12 ({last['label']}): see the render window stats")
@@ -102,8 +106,14 @@ class RAYTREE_PT_compare(RayTreeRenderSubPanel, bpy.types.Panel):
         if last:
             col = layout.column(align=True)
             for line in last["lines"]:
-                col.label(text=line)
-            col.label(text=f"Report: {last['folder']}", icon="FILE_FOLDER")
+                # "B n=4: 0.12 s (x3.1), RMSE 1.2e-03": the name, then the numbers, in two
+                # columns, so that the default Properties width shows every line whole.
+                name, _, numbers = line.partition(": ")
+                split = col.split(factor=0.38, align=True)
+                split.label(text=name)
+                split.label(text=numbers)
+            col.label(text="Report:", icon="FILE_FOLDER")
+            col.label(text=last["folder"])
         # The Cycles comparison's operator is cycles_compare.py's.
         layout.operator(
             "raytree.compare_cycles", text="Compare with Cycles", icon="SHADING_RENDERED"
@@ -146,4 +156,4 @@ class RAYTREE_PT_material(RayTreePanel, bpy.types.Panel):
 
 
 classes = (RAYTREE_PT_render, RAYTREE_PT_buttons, RAYTREE_PT_compare, RAYTREE_PT_material)
-register, unregister = bpy.utils.register_classes_factory(classes)
+register, unregister = classes_factory(classes)

@@ -831,3 +831,151 @@ def reset():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     rendering.CANCEL.clear()
     engine.LAST.clear()
+
+
+# ---------------------------------------------------------------- the buttons as F12
+
+
+def _f12_like_scene():
+    """The room, plus what the viewport and F12 see differently: an object hidden in the
+    viewport only (hide_viewport), one hidden with the eye icon (hide_set), one hidden from
+    renders (hide_render), and a subdivision with more render levels than viewport levels."""
+    room()
+    v, f = cube_data(0.6)
+    add_mesh("viewport_off", v, f, location=(-1.5, 0.5, 0.3)).hide_viewport = True
+    add_mesh("eye_off", v, f, location=(1.0, -0.5, 0.3)).hide_set(True)
+    add_mesh("render_off", v, f, location=(0, -1.0, 0.3)).hide_render = True
+    smooth = add_mesh("smooth", v, f, location=(-0.5, -1.5, 0.3))
+    mod = smooth.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels, mod.render_levels = 0, 1
+    return bpy.context.scene
+
+
+def check_buttons_render_what_f12_renders():
+    from addon import operators
+
+    scene = _f12_like_scene()
+    scene.render.engine = "RAYTREE"
+    scene.raytree.algorithm = "B"  # F12's setting: the button's own algorithm must win
+    bpy.ops.render.render()
+    f12 = engine.LAST["scene"]
+    assert bpy.ops.raytree.render(algorithm="A") == {"FINISHED"}
+    button = engine.LAST["scene"]
+    assert engine.LAST["label"] == "A", engine.LAST["label"]
+    names = {m["name"]: len(m["faces"]) for m in button["meshes"]}
+    assert names == {m["name"]: len(m["faces"]) for m in f12["meshes"]}
+    # What F12 renders: hidden in the viewport is still rendered, hide_render is not, and a
+    # modifier gives its render levels (a cube subdivided once: 24 faces).
+    assert "viewport_off" in names and "eye_off" in names and "render_off" not in names, names
+    assert names["smooth"] == 24, names["smooth"]
+    img = rendering.find_own_image("RayTree A")
+    px = np.empty(W * H * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    want = core.render(core.load_scene(f12), "A").image
+    assert np.allclose(px.reshape(H, W, 4)[::-1, :, :3], want, rtol=1e-6, atol=1e-7)
+    # The comparisons export the same scene (the render depsgraph, through the engine).
+    (data,), _ = operators.export_for_render(bpy.context)
+    assert {m["name"] for m in data["meshes"]} == set(names)
+    assert scene.raytree.algorithm == "B", "the F12 setting is left as it was"
+
+
+def check_button_render_with_another_engine_puts_it_back():
+    room()
+    scene = bpy.context.scene
+    scene.render.engine = "BLENDER_WORKBENCH"
+    assert bpy.ops.raytree.render(algorithm="A") == {"FINISHED"}
+    assert scene.render.engine == "BLENDER_WORKBENCH"
+    assert rendering.find_own_image("RayTree A") is not None
+
+
+def check_override_starts_from_the_mapped_values():
+    mat = principled("shiny", **{"Base Color": (0.5, 0.6, 0.7, 1), "Roughness": 0.5})
+    mapped = export.material_to_paper(mat, [])
+    mat.raytree.use_override = True
+    got = export.material_to_paper(mat, [])
+    for key in ("ka", "kd", "ks", "shininess", "kt", "ior"):
+        assert math.isclose(got[key], mapped[key], rel_tol=1e-6, abs_tol=1e-7), key
+    assert not math.isclose(mapped["shininess"], 10.0), "not the property's default"
+    mat.raytree.kd = 0.25  # then the user's own value is used
+    assert math.isclose(export.material_to_paper(mat, [])["kd"], 0.25)
+
+
+def check_report_folder_stays_the_blend_folder_and_ours(tmp):
+    room()
+    scene = bpy.context.scene
+    blend_dir = os.path.join(tmp, "project", "shots")
+    os.makedirs(blend_dir)
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.join(blend_dir, "shot.blend"))
+    scene = bpy.context.scene
+    elsewhere = os.path.join(tmp, "elsewhere")
+    os.makedirs(elsewhere)
+    theirs = os.path.join(elsewhere, "report.md")
+    with open(theirs, "w", encoding="utf-8") as fh:
+        fh.write("not RayTree's\n")
+    scene.raytree.compare_dir = "//../../elsewhere/"
+    try:
+        bpy.ops.raytree.compare_mesh_sizes(sizes="2")
+    except RuntimeError as exc:
+        assert "leads out of the .blend's folder" in str(exc), str(exc)
+    else:
+        raise AssertionError("a report folder that climbs out of the .blend's folder is refused")
+    assert os.listdir(elsewhere) == ["report.md"]
+    # A folder the user picked (absolute) that holds other files: the report goes into a
+    # RayTree subfolder there, and the user's report.md is left as it was.
+    scene.raytree.compare_dir = elsewhere
+    assert bpy.ops.raytree.compare_mesh_sizes(sizes="2") == {"FINISHED"}
+    with open(theirs, encoding="utf-8") as fh:
+        assert fh.read() == "not RayTree's\n"
+    sub = os.path.join(elsewhere, "raytree_report")
+    assert os.path.exists(os.path.join(sub, "report.md")), os.listdir(elsewhere)
+    assert os.path.exists(os.path.join(sub, ".raytree-report"))
+    # Inside the .blend's folder, '//' works, and a second run rewrites its own report.
+    scene.raytree.compare_dir = "//raytree_compare/"
+    for _ in range(2):
+        assert bpy.ops.raytree.compare_mesh_sizes(sizes="2") == {"FINISHED"}
+    assert os.path.exists(os.path.join(blend_dir, "raytree_compare", "results.json"))
+
+
+def check_comparison_jobs_cancel_repeatedly():
+    """The comparison's thread, started and cancelled again and again (as Esc does): each
+    cancel returns with the thread gone, an error that says cancelled, and no image kept
+    beyond the renders finished before it."""
+    from addon import jobs, mesh_compare, operators
+
+    room(resolution=(120, 90))
+    (data,), _ = operators.export_for_render(bpy.context)
+    scene = core.load_scene(data)
+    for k in range(6):
+        done = []
+        job = jobs.Job(mesh_compare.comparison_work(scene, [2, 3], None, done)).start()
+        if k % 2:
+            while job.running and not done:
+                pass  # cancel after the first render came back
+        assert job.cancel(wait=True, timeout=30), "the thread ended"
+        assert not job.running
+        if job.error is None:
+            continue  # it finished before the cancel arrived: a whole result
+        assert isinstance(job.error, (core.RenderCancelled, jobs.JobCancelled)), job.error
+        assert len(done) < 7
+    # And the engine's request is never left behind for the next F12.
+    jobs.request(jobs.EngineRequest(algorithm="C"))
+    jobs.drop()
+    assert jobs.take() is None
+
+
+def check_comparison_estimate():
+    from addon import mesh_compare, operators
+
+    room(resolution=(320, 240))
+    (data,), _ = operators.export_for_render(bpy.context)
+    seconds, how = mesh_compare.estimate(data, [2, 4])
+    assert seconds > 0 and "trial" in how, (seconds, how)
+    small, factor = mesh_compare._shrunk(data)
+    cam = small["camera"]
+    assert cam["width"] * cam["height"] <= mesh_compare.TRIAL_PIXELS * 1.1
+    assert math.isclose(cam["width"] / cam["height"], 320 / 240, rel_tol=0.05)
+    assert math.isclose(factor, 320 * 240 / (cam["width"] * cam["height"]))
+
+
+# The checks above this line came after CHECKS was made: add them (sorted, as CHECKS is).
+CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}

@@ -162,3 +162,33 @@ def test_report_files_and_json_without_nan(tmp_path):
     assert "Warnings: w1" in text and "(difference.png)" in text
     with pytest.raises(cc.CompareError, match="cannot write"):
         cc.write_report(results, cc.make_images(ref, raytree), str(tmp_path / "out" / "report.md"))
+
+
+def test_side_by_side_png_is_labelled_above_each_panel():
+    ref, _, raytree = _runs()
+    images = cc.make_images(ref, raytree, labels=("I", "", "II"))
+    out = images["labelled"]
+    band = out.shape[0] - H
+    assert out.shape[1] == 3 * W + 4 and band >= cc.GLYPH_H
+    assert np.array_equal(out[band:], images["side_by_side"]), "the pictures below, unchanged"
+    ink = out[:band].max(axis=-1) > 0.5
+    cols = np.flatnonzero(ink.any(axis=0))
+    # "I" (inked in the middle 3 of its 5 columns) is centred over the first panel, the empty
+    # label draws nothing, "II" spans 6 + 3 inked columns over the third: each label stays
+    # above its own picture.
+    first, third = cols[cols < W], cols[cols >= 2 * W + 4]
+    assert len(first) and len(third) and len(cols) == len(first) + len(third), cols
+    assert abs((first.min() + first.max()) / 2 - (W - 1) / 2) <= 1
+    assert third.max() - third.min() + 1 == (cc.GLYPH_W + 1) + 3
+    # The letter I of the font: a bar on top and bottom, a stem in the middle column.
+    mask = cc.text_mask("I")
+    assert mask.shape == (cc.GLYPH_H, cc.GLYPH_W)
+    assert mask[0, 1:4].all() and mask[-1, 1:4].all() and mask[1:-1, 2].all()
+    assert mask.sum() == 3 + 3 + 5
+
+
+def test_text_mask_scales_and_spaces_letters():
+    one, two = cc.text_mask("AB"), cc.text_mask("AB", scale=2)
+    assert one.shape == (7, 11) and two.shape == (14, 22)
+    assert not one[:, 5].any(), "a blank column between letters"
+    assert np.array_equal(two[::2, ::2], one)
