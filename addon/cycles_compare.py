@@ -223,31 +223,6 @@ def export_both(context, warnings):
         raise CompareError(str(exc)) from None
 
 
-def render_raytree(scenes, mesh=MESH, cancelled=None):
-    """Each of (paper, calibrated) x (A, B n=mesh): records with image, ids and wall time.
-    Plain data in and out (a job's thread runs it); ``cancelled`` polled by every render."""
-    runs = []
-    for shading, scene in scenes.items():
-        for algorithm in ("A", "B"):
-            kwargs = {"mesh": mesh} if algorithm == "B" else {}
-            t0 = time.perf_counter()
-            result = core.render(scene, algorithm, cancel=cancelled, **kwargs)
-            seconds = time.perf_counter() - t0
-            label = algorithm if algorithm == "A" else f"B n={mesh}"
-            runs.append(
-                {
-                    "renderer": "RayTree",
-                    "shading": shading,
-                    "algorithm": label,
-                    "seconds": seconds,
-                    "rays": int(result.stats["rays"]["total"]),
-                    "image": result.image,
-                    "ids": result.polygon_ids,
-                }
-            )
-    return runs
-
-
 # ---------------------------------------------------------------- the comparison
 
 
@@ -304,18 +279,15 @@ def comparison_steps(
     mesh=MESH,
 ):
     """The whole comparison (module docstring) as steps: a generator that yields
-    ("thread", work) for RayTree's renders (plain data: work(progress, cancelled) may run in
-    a thread; what it returns is sent back) and ("step", text) before each Cycles render (on
-    the main thread, as Blender requires). Its return value is the results dict."""
+    ("job", (fn, args)) for RayTree's renders (plain data: fn(emit, *args) runs here or in a
+    job's process, addon/jobs.py; what it returns is sent back) and ("step", text) before each
+    Cycles render (on the main thread, as Blender requires). It returns the results dict."""
     samples = sample_counts(samples, reference_samples)
     scene = context.scene
     warnings = []
     paper, calibrated = export_both(context, warnings)
     scenes = {"paper": paper, "calibrated": calibrated}
-    raytree_runs = yield (
-        "thread",
-        lambda progress, cancelled: render_raytree(scenes, mesh, cancelled),
-    )
+    raytree_runs = yield ("job", (jobs.raytree_renders_child, (scenes, mesh)))
     series = {}
     for text in render_cycles_series(
         scene, calibrated.max_depth, samples, reference_samples, series
@@ -356,10 +328,11 @@ def compare_cycles(
         while True:
             kind, what = steps.send(value)
             value = None
-            if kind == "thread":
+            if kind == "job":
                 if progress is not None:
                     progress("RayTree")
-                value = what(lambda *_: None, lambda: False)
+                fn, args = what
+                value = fn(lambda *_: None, *args)
             elif progress is not None:
                 progress(what)
     except StopIteration as stop:
@@ -464,6 +437,8 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
         wm.progress_begin(0.0, 1.0)
         self._timer = wm.event_timer_add(0.2, window=context.window)
         wm.modal_handler_add(self)
+        jobs.STOP.clear()
+        jobs.ACTIVE.add(self.bl_idname)
         self._status(context)
         return {"RUNNING_MODAL"}
 
@@ -472,8 +447,8 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
         runs at the next call, so that the interface first shows what is coming)."""
         kind, what = self._steps.send(value)
         self._done += 1
-        self._text = "RayTree renders" if kind == "thread" else what
-        self._job = jobs.Job(what).start() if kind == "thread" else None
+        self._text = "RayTree renders" if kind == "job" else what
+        self._job = jobs.Job(jobs.in_process(what[0], *what[1])).start() if kind == "job" else None
 
     def _status(self, context):
         context.window_manager.progress_update(self._done / self._total)
@@ -482,7 +457,8 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
         )
 
     def modal(self, context, event):
-        if event.type == "ESC":
+        if event.type == "ESC" or jobs.STOP.is_set():
+            jobs.STOP.clear()
             self.cancel(context)
             self.report({"WARNING"}, "RayTree vs Cycles: cancelled (settings restored)")
             return {"CANCELLED"}
@@ -506,6 +482,7 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
         return {"PASS_THROUGH"}
 
     def _stop_ui(self, context):
+        jobs.ACTIVE.discard(self.bl_idname)
         if self._timer is not None:
             context.window_manager.event_timer_remove(self._timer)
             context.window_manager.progress_end()

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import json
 import os
+import time
 
 import numpy as np
 
-from .core import compare, imageio, metrics
+from .core import compare, core, imageio, metrics
 
 DEFAULT_SAMPLES = (1, 4, 16, 64, 256)
 REFERENCE_SAMPLES = 1024
@@ -53,6 +54,34 @@ def check_same_size(reference, raytree_runs):
             f"Cycles rendered {reference.shape[1]}x{reference.shape[0]}, RayTree "
             f"{ours.shape[1]}x{ours.shape[0]}"
         )
+
+
+# ---------------------------------------------------------------- RayTree's renders
+
+
+def render_raytree(scenes, mesh=MESH, cancelled=None):
+    """Each of (paper, calibrated) x (A, B n=mesh): records with image, ids and wall time.
+    Plain data in and out (a job's thread runs it); ``cancelled`` polled by every render."""
+    runs = []
+    for shading, scene in scenes.items():
+        for algorithm in ("A", "B"):
+            kwargs = {"mesh": mesh} if algorithm == "B" else {}
+            t0 = time.perf_counter()
+            result = core.render(scene, algorithm, cancel=cancelled, **kwargs)
+            seconds = time.perf_counter() - t0
+            label = algorithm if algorithm == "A" else f"B n={mesh}"
+            runs.append(
+                {
+                    "renderer": "RayTree",
+                    "shading": shading,
+                    "algorithm": label,
+                    "seconds": seconds,
+                    "rays": int(result.stats["rays"]["total"]),
+                    "image": result.image,
+                    "ids": result.polygon_ids,
+                }
+            )
+    return runs
 
 
 # ---------------------------------------------------------------- measuring

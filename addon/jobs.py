@@ -17,8 +17,11 @@ This module imports no bpy: the tests drive it without Blender.
 
 from __future__ import annotations
 
+import importlib
+import multiprocessing as mp
 import threading
 from dataclasses import dataclass, field
+from multiprocessing.connection import wait
 
 
 class JobCancelled(Exception):
@@ -38,6 +41,10 @@ class EngineRequest:
 
 
 _PENDING: list[EngineRequest] = []
+# The bl_idname of every comparison running in the background (the panel says so; tests wait).
+ACTIVE: set[str] = set()
+# Set by raytree.cancel (Esc in any window, the render window too): every comparison stops.
+STOP = threading.Event()
 
 
 def request(req: EngineRequest) -> EngineRequest:
@@ -105,3 +112,107 @@ class Job:
         if wait and self._thread.ident is not None:
             self._thread.join(timeout)
         return not self._thread.is_alive()
+
+
+# ---------------------------------------------------------------- work in a process
+#
+# Why a process under the modal comparisons: Blender's interface is Python too (every panel it
+# draws, every timer and modal step takes Python's lock, the GIL), and a thread rendering with
+# the core holds that lock between numpy calls: in plain Python a main loop then waits up to
+# 20 ms for the lock each time (median 2-3 ms; /tmp measurements in docs/addon.md), which a
+# redraw of Properties pays once per panel. A plain Python process (the core's worker
+# interpreter, algorithms/parallel.py) shares nothing with Blender: no lock, no memory (a crash
+# in it cannot take Blender down), and Esc terminates it at once. The job's thread only relays
+# its messages, waiting on the pipe without the lock.
+
+POLL_SECONDS = 0.05
+
+
+def _child(conn, fn, args):
+    """The process's life: ``fn(emit, *args)``, its messages and its result sent back."""
+
+    def emit(*message):
+        conn.send(message)
+
+    try:
+        conn.send(("ok", fn(emit, *args)))
+    except BaseException as exc:  # sent back and raised in the parent
+        try:
+            conn.send(("error", exc))
+        except Exception:
+            conn.send(("error", RuntimeError(f"{type(exc).__name__}: {exc}")))
+    finally:
+        conn.close()
+
+
+def _relay(conn, proc, progress, cancelled, on_message):
+    while True:
+        if cancelled():
+            raise JobCancelled()
+        ready = wait([conn, proc.sentinel], timeout=POLL_SECONDS)
+        if conn in ready:
+            try:
+                message = conn.recv()
+            except EOFError:
+                message = ("error", RuntimeError(f"the process ended (code {proc.exitcode})"))
+            if message[0] == "ok":
+                return message[1]
+            if message[0] == "error":
+                raise message[1]
+            if message[0] == "progress":
+                progress(*message[1:])
+            elif on_message is not None:
+                on_message(message)
+        elif proc.sentinel in ready:
+            raise RuntimeError(f"the process ended without a result (code {proc.exitcode})")
+
+
+def in_process(fn, *args, on_message=None):
+    """A job's work that runs ``fn(emit, *args)`` in a spawned plain Python process: ``fn`` is
+    a module-level function of a bpy-free module; ``emit("progress", fraction, text)`` reaches
+    the job's progress, any other message ``on_message``. A cancel terminates the process; it
+    is joined whatever happens."""
+
+    def work(progress, cancelled):
+        from .core import core
+
+        parallel = importlib.import_module(core.__name__ + ".algorithms.parallel")
+        ctx = mp.get_context("spawn")
+        ctx.set_executable(parallel.python_executable())
+        conn, child = ctx.Pipe(duplex=False)
+        proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
+        parallel._start_without_main(proc)  # never re-run Blender's main module
+        child.close()
+        try:
+            return _relay(conn, proc, progress, cancelled, on_message)
+        finally:
+            if proc.is_alive():
+                proc.terminate()
+            proc.join()
+            conn.close()
+
+    return work
+
+
+def compare_mesh_sizes_child(emit, data, sizes, folder):
+    """The mesh-size comparison (the core's), in the job's process: every render's image
+    emitted as it comes, the report written into ``folder``."""
+    from .core import compare
+    from .mesh_plot import plot_function
+
+    return compare.compare_mesh_sizes(
+        data,
+        sizes=sizes,
+        out_dir=folder,
+        plot=plot_function(),
+        progress=lambda fraction, text: emit("progress", fraction, text),
+        on_result=lambda alg, n, result: emit("image", alg, n, result.image),
+    )
+
+
+def raytree_renders_child(emit, scenes, mesh):
+    """The Cycles comparison's four RayTree renders, in the job's process."""
+    from .cycles_report import render_raytree
+
+    emit("progress", 0.0, "RayTree renders")
+    return render_raytree(scenes, mesh)

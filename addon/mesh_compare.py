@@ -18,6 +18,7 @@ from bpy.props import BoolProperty, StringProperty
 from . import jobs
 from . import report_folder as folders
 from .core import compare, core
+from .mesh_plot import plot_function
 from .operators import export_for_render
 from .props import image_name, label, needs_mesh
 from .registration import classes_factory
@@ -97,46 +98,6 @@ def duration(seconds):
     return f"{s // 3600} h {s % 3600 // 60} min"
 
 
-STYLES = ("o-", "s--", "^-.", "d:")  # the plot's curves, one per algorithm with a mesh size
-
-
-def _plot_function():
-    """A matplotlib plot of error against time, or None when Blender's Python has no
-    matplotlib (Debian's Blender usually has not): the report then has no plot."""
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except Exception:
-        return None
-
-    def plot(results, path):
-        fig, ax = plt.subplots(figsize=(6, 4), dpi=100)
-        # One curve per algorithm with a mesh size, in the order the comparison ran them; the
-        # reference (the first record, A's ray per pixel) is the vertical line.
-        meshed = [r for r in results["records"] if needs_mesh(r["algorithm"])]
-        for alg, style in zip(dict.fromkeys(r["algorithm"] for r in meshed), STYLES, strict=False):
-            recs = [r for r in meshed if r["algorithm"] == alg]
-            if recs:
-                xs = [r["seconds"] for r in recs]
-                ys = [max(r["errors"]["rmse"], 1e-12) for r in recs]
-                ax.plot(xs, ys, style, label=alg)
-                for r, x, y in zip(recs, xs, ys, strict=True):
-                    ax.annotate(f"n={r['mesh']}", (x, y), fontsize=8)
-        ref = results["records"][0]
-        ax.axvline(ref["seconds"], color="grey", ls="--", label=ref["algorithm"])
-        ax.set_yscale("log")
-        ax.set_xlabel("wall time (s)")
-        ax.set_ylabel("RMSE against A (linear)")
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(path)
-        plt.close(fig)
-
-    return plot
-
-
 def summary_lines(results):
     """One short line per render for the panel: time, error against A, speed-up."""
     lines = []
@@ -161,7 +122,7 @@ def comparison_work(scene, sizes, folder, done):
             scene,
             sizes=sizes,
             out_dir=folder,
-            plot=_plot_function(),
+            plot=plot_function(),
             progress=progress,
             on_result=lambda alg, n, result: done.append((alg, n, result.image)),
             cancel=cancelled,
@@ -225,16 +186,27 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
         setup = self._setup(context)
         if setup is None:
             return {"CANCELLED"}
-        sizes, folder, scene, _ = setup
-        self._folder, self._done = folder, []
-        self._job = jobs.Job(comparison_work(scene, sizes, folder, self._done))
+        sizes, folder, scene, data = setup
+        self._folder = folder
+        done = self._done = []  # the job's thread sees this list, never the operator
         if self.background and context.window is not None:
-            self._job.start()
+            # In a process (addon/jobs.py says why), its images relayed to self._done.
+            work = jobs.in_process(
+                jobs.compare_mesh_sizes_child,
+                data,
+                sizes,
+                folder,
+                on_message=lambda message: done.append(message[1:]),
+            )
+            self._job = jobs.Job(work).start()
             wm = context.window_manager
             wm.progress_begin(0.0, 1.0)
             self._timer = wm.event_timer_add(0.2, window=context.window)
             wm.modal_handler_add(self)
+            jobs.STOP.clear()
+            jobs.ACTIVE.add(self.bl_idname)
             return {"RUNNING_MODAL"}
+        self._job = jobs.Job(comparison_work(scene, sizes, folder, done))
         # Blocking (scripts, background mode): the same work, in this thread.
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
@@ -245,7 +217,8 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
         return self._finish(context)
 
     def modal(self, context, event):
-        if event.type == "ESC":
+        if event.type == "ESC" or jobs.STOP.is_set():
+            jobs.STOP.clear()
             self.cancel(context)  # the core stops within one chunk of work; joined here
             self.report({"WARNING"}, "RayTree: comparison cancelled (no report written)")
             return {"CANCELLED"}
@@ -268,6 +241,7 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
             write_own_image(image_name(alg, n), image)
 
     def _stop_ui(self, context):
+        jobs.ACTIVE.discard(self.bl_idname)
         wm = context.window_manager
         if self._timer is not None:
             wm.event_timer_remove(self._timer)

@@ -179,13 +179,22 @@ class RAYTREE_OT_render(bpy.types.Operator):
 
 
 class RAYTREE_OT_cancel(bpy.types.Operator):
-    """Cancel the RayTree render in progress"""
+    """Cancel the RayTree render or comparison in progress (Esc, in any window)"""
 
     bl_idname = "raytree.cancel"
     bl_label = "Cancel RayTree Render"
 
+    @classmethod
+    def poll(cls, context):
+        # Only while RayTree works, so that Esc keeps its usual meaning otherwise (closing the
+        # render window, leaving full screen): the keymap item then passes the key on.
+        rendering_now = bpy.app.is_job_running("RENDER") and context.scene is not None
+        ours = rendering_now and context.scene.render.engine == "RAYTREE"
+        return ours or bool(jobs.ACTIVE)
+
     def execute(self, context):
-        CANCEL.set()
+        CANCEL.set()  # polled by the core between chunks (rendering.run_core)
+        jobs.STOP.set()  # polled by the comparisons' modal steps
         return {"FINISHED"}
 
 
@@ -222,4 +231,30 @@ classes = (
     RAYTREE_OT_cancel,
     RAYTREE_OT_export_scene,
 )
-register, unregister = classes_factory(classes)
+_register_classes, _unregister_classes = classes_factory(classes)
+# Esc -> raytree.cancel in the editors a render is watched from: the render window (an Image
+# Editor), Properties (the buttons) and any window (Blender's "Window" keymap). Blender's own
+# Esc (its render job's break flag) reaches only F12's job; this reaches RayTree's wherever
+# the pointer is. Added to the add-on keyconfig, which Blender puts before its defaults.
+KEYMAPS = (("Window", "EMPTY", "WINDOW"), ("Image", "IMAGE_EDITOR", "WINDOW"))
+_keymap_items = []
+
+
+def register():
+    _register_classes()
+    kc = bpy.context.window_manager.keyconfigs.addon
+    if kc is None:  # background mode: no keyboard
+        return
+    for name, space, region in KEYMAPS:
+        km = kc.keymaps.new(name=name, space_type=space, region_type=region)
+        _keymap_items.append((km, km.keymap_items.new("raytree.cancel", "ESC", "PRESS")))
+
+
+def unregister():
+    while _keymap_items:
+        km, kmi = _keymap_items.pop()
+        try:
+            km.keymap_items.remove(kmi)
+        except (ReferenceError, RuntimeError):
+            pass  # Blender freed the add-on keyconfig first (at exit)
+    _unregister_classes()

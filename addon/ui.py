@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import engine
+from . import engine, jobs
 from .core import table
 from .export import material_to_paper
 from .mesh_compare import last_comparison
@@ -79,7 +79,7 @@ class RAYTREE_PT_buttons(RayTreeRenderSubPanel, bpy.types.Panel):
             name, _, numbers = s.last_summary.partition(": ")
             box.label(text=name, icon="INFO")
             box.label(text=numbers)
-            box.label(text="Shown in the render window (Render Result); F11 shows it again")
+            box.label(text="In Render Result (F11 shows it)")
         else:
             box.label(text="No RayTree render yet")
         last = engine.LAST
@@ -99,6 +99,8 @@ class RAYTREE_PT_compare(RayTreeRenderSubPanel, bpy.types.Panel):
         layout = self.layout
         s = context.scene.raytree
         layout.prop(s, "compare_dir", text="Folder")
+        if jobs.ACTIVE:
+            layout.label(text="Comparing in the background: Esc cancels", icon="SORTTIME")
         layout.operator(
             "raytree.compare_mesh_sizes", text="Compare Mesh Sizes (n = 2..8)", icon="GRAPH"
         )

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import time
 
 import bpy
 import numpy as np
@@ -978,4 +979,77 @@ def check_comparison_estimate():
 
 
 # The checks above this line came after CHECKS was made: add them (sorted, as CHECKS is).
+CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}
+
+
+def check_button_renders_cancel_again_and_again():
+    """A button render cancelled at its first, second, ... progress report, again and again
+    (as Esc does, through raytree.cancel's flag): each stops with no image, leaves no request
+    for the next F12, and the render after the last cancel runs whole."""
+    from addon import jobs
+
+    room(resolution=(160, 120))
+    scene = bpy.context.scene
+    scene.render.engine = "RAYTREE"
+    seen = []
+    count = []
+    rendering.PROGRESS_HOOKS.append(lambda f, p: count.append(p))
+    try:
+        bpy.ops.raytree.render(algorithm="A")
+    finally:
+        rendering.PROGRESS_HOOKS.pop()
+    working = len([p for p in count if p != "done"])  # reports before the last chunk's end
+    bpy.data.images.remove(rendering.find_own_image("RayTree A"))
+
+    def cancel_at(k):
+        def hook(fraction, phase):
+            seen.append(phase)
+            if len(seen) >= k:
+                rendering.CANCEL.set()
+
+        return hook
+
+    for k in [1, working - 1, 1, max(1, working // 2), 1]:
+        seen.clear()
+        hook = cancel_at(k)
+        rendering.PROGRESS_HOOKS.append(hook)
+        try:
+            assert bpy.ops.raytree.render(algorithm="A") == {"CANCELLED"}, k
+        finally:
+            rendering.PROGRESS_HOOKS.remove(hook)
+        assert engine.LAST.get("status") == "cancelled" and "done" not in seen, (k, seen)
+        assert rendering.find_own_image("RayTree A") is None
+        assert not rendering.CANCEL.is_set() and jobs.take() is None
+    assert bpy.ops.raytree.render(algorithm="A") == {"FINISHED"}
+    assert rendering.find_own_image("RayTree A") is not None
+
+
+def check_comparison_process_cancels_again_and_again():
+    """The modal comparison's process (addon/jobs.py), started and cancelled repeatedly: the
+    process is terminated and joined every time; uncancelled, it gives the report's records."""
+    from addon import jobs, operators
+
+    room(resolution=(64, 48))
+    (data,), _ = operators.export_for_render(bpy.context)
+    for _ in range(3):
+        images = []
+        job = jobs.Job(
+            jobs.in_process(
+                jobs.compare_mesh_sizes_child, data, [2, 3], None, on_message=images.append
+            )
+        ).start()
+        assert job.cancel(wait=True, timeout=30) and not job.running
+        assert job.error is None or isinstance(job.error, jobs.JobCancelled), job.error
+    images = []
+    job = jobs.Job(
+        jobs.in_process(jobs.compare_mesh_sizes_child, data, [2], None, on_message=images.append)
+    ).start()
+    while job.running:
+        time.sleep(0.05)
+    assert job.error is None, job.error
+    got = [(r["algorithm"], r["mesh"]) for r in job.result["records"]]
+    assert got == [("A", 1), ("B", 2), ("B-adaptive", 2)], got
+    assert [m[0] for m in images] == ["image"] * 3 and images[0][3].shape == (48, 64, 3)
+
+
 CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}
