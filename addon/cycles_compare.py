@@ -50,6 +50,8 @@ from .cycles_report import (
     summary_line,
     write_report,
 )
+from .mesh_compare import BackgroundComparison, duration
+from .mesh_compare import estimate as raytree_estimate
 from .operators import export_for_render
 from .registration import classes_factory
 from .rendering import RenderFailed, write_own_image
@@ -357,8 +359,6 @@ def estimate(context, samples, reference_samples, mesh=MESH):
     """(seconds, how): RayTree's four renders from a small trial (mesh_compare.estimate), and
     Cycles' from two trial renders at the full size, 1 and 4 samples: a fixed cost per render
     (scene sync, BVH) plus a cost per sample, times the comparison's renders and samples."""
-    from .mesh_compare import estimate as raytree_estimate
-
     (data,), _ = export_for_render(context, ("calibrated",))
     rt_seconds, _ = raytree_estimate(data, [mesh], renders=[("A", 1), ("B", mesh)])
     trial = {}
@@ -376,7 +376,7 @@ def estimate(context, samples, reference_samples, mesh=MESH):
     return rt_seconds * 2 + cycles, how
 
 
-class RAYTREE_OT_compare_cycles(bpy.types.Operator):
+class RAYTREE_OT_compare_cycles(BackgroundComparison, bpy.types.Operator):
     """Render the scene with Cycles (set up to be comparable) and with RayTree: error against
     run time, the images "RayTree vs Cycles" and "RayTree - Cycles difference", and a report.
     From the panel it says first what it will cost, then runs step by step (Esc cancels)"""
@@ -389,7 +389,9 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
     background: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
     estimate_text: StringProperty(default="", options={"HIDDEN", "SKIP_SAVE"})
 
-    _steps = _job = _timer = None
+    DIALOG_NOTE = "Esc cancels between two renders (a Cycles render runs to its end)."
+    DIALOG_PROPS = ("samples", "reference_samples")
+    _steps = _job = None
 
     def invoke(self, context, event):
         try:
@@ -398,25 +400,14 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
         except (CompareError, RenderFailed) as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        from .mesh_compare import duration
-
         r = context.scene.render
         pct = r.resolution_percentage
-        self.estimate_text = (
+        text = (
             f"{r.resolution_x * pct // 100} x {r.resolution_y * pct // 100} px, "
             f"{len(samples) + 1} Cycles renders and 4 RayTree renders: about "
             f"{duration(seconds)}|{how}"
         )
-        self.background = context.window is not None
-        return context.window_manager.invoke_props_dialog(self, width=560)
-
-    def draw(self, context):
-        col = self.layout.column(align=True)
-        for line in self.estimate_text.split("|"):
-            col.label(text=line)
-        col.label(text="Esc cancels between two renders (a Cycles render runs to its end).")
-        self.layout.prop(self, "samples")
-        self.layout.prop(self, "reference_samples")
+        return self.confirm(context, text, 560)
 
     def execute(self, context):
         try:
@@ -433,12 +424,7 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
             return {"CANCELLED"}
         except StopIteration as stop:
             return self._finish(stop.value, folder)
-        wm = context.window_manager
-        wm.progress_begin(0.0, 1.0)
-        self._timer = wm.event_timer_add(0.2, window=context.window)
-        wm.modal_handler_add(self)
-        jobs.STOP.clear()
-        jobs.ACTIVE.add(self.bl_idname)
+        self.start_ui(context)
         self._status(context)
         return {"RUNNING_MODAL"}
 
@@ -480,14 +466,6 @@ class RAYTREE_OT_compare_cycles(bpy.types.Operator):
             return {"CANCELLED"}
         self._status(context)
         return {"PASS_THROUGH"}
-
-    def _stop_ui(self, context):
-        jobs.ACTIVE.discard(self.bl_idname)
-        if self._timer is not None:
-            context.window_manager.event_timer_remove(self._timer)
-            context.window_manager.progress_end()
-            context.workspace.status_text_set(None)
-            self._timer = None
 
     def cancel(self, context):
         # Esc, or Blender dropping the handler: join the thread, then close the steps, which

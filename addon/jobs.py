@@ -18,10 +18,8 @@ This module imports no bpy: the tests drive it without Blender.
 from __future__ import annotations
 
 import importlib
-import multiprocessing as mp
 import threading
 from dataclasses import dataclass, field
-from multiprocessing.connection import wait
 
 
 class JobCancelled(Exception):
@@ -146,6 +144,8 @@ def _child(conn, fn, args):
 
 
 def _relay(conn, proc, progress, cancelled, on_message):
+    from multiprocessing.connection import wait
+
     while True:
         if cancelled():
             raise JobCancelled()
@@ -174,9 +174,14 @@ def in_process(fn, *args, on_message=None):
     is joined whatever happens."""
 
     def work(progress, cancelled):
+        # Imported here, and with the core's parallel module, which drops the main-module
+        # alias multiprocessing makes (Blender 3.4 segfaults at exit on it otherwise).
+        import multiprocessing as mp
+
         from .core import core
 
         parallel = importlib.import_module(core.__name__ + ".algorithms.parallel")
+        parallel._drop_blender_main_alias()
         ctx = mp.get_context("spawn")
         ctx.set_executable(parallel.python_executable())
         conn, child = ctx.Pipe(duplex=False)

@@ -131,7 +131,47 @@ def comparison_work(scene, sizes, folder, done):
     return work
 
 
-class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
+class BackgroundComparison:
+    """What the two comparison operators share: the confirm dialog with the estimate, and the
+    window manager's progress and status text while they run (the class sets DIALOG_NOTE,
+    DIALOG_PROPS and has the hidden properties background and estimate_text)."""
+
+    DIALOG_NOTE = ""
+    DIALOG_PROPS = ()
+    _timer = None
+
+    def confirm(self, context, text, width):
+        """The confirm dialog (OK calls execute, which then runs in the background)."""
+        self.estimate_text = text
+        self.background = context.window is not None
+        return context.window_manager.invoke_props_dialog(self, width=width)
+
+    def draw(self, context):
+        col = self.layout.column(align=True)
+        for line in self.estimate_text.split("|"):
+            col.label(text=line)
+        col.label(text=self.DIALOG_NOTE)
+        for name in self.DIALOG_PROPS:
+            self.layout.prop(self, name)
+
+    def start_ui(self, context):
+        wm = context.window_manager
+        wm.progress_begin(0.0, 1.0)
+        self._timer = wm.event_timer_add(0.2, window=context.window)
+        wm.modal_handler_add(self)
+        jobs.STOP.clear()
+        jobs.ACTIVE.add(self.bl_idname)
+
+    def _stop_ui(self, context):
+        jobs.ACTIVE.discard(self.bl_idname)
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            context.window_manager.progress_end()
+            context.workspace.status_text_set(None)
+            self._timer = None
+
+
+class RAYTREE_OT_compare_mesh_sizes(BackgroundComparison, bpy.types.Operator):
     """Render A, and B and B-adaptive for n = 2 to 8: error against time, an image per n, and
     the report files (results.json, report.md, heat maps) in the report folder. From the panel
     it says first what it will cost, then runs in the background (Esc cancels)"""
@@ -144,8 +184,9 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
     background: BoolProperty(default=False, options={"HIDDEN", "SKIP_SAVE"})
     estimate_text: StringProperty(default="", options={"HIDDEN", "SKIP_SAVE"})
 
+    DIALOG_NOTE = "It runs in the background: Esc cancels."
+    DIALOG_PROPS = ("sizes",)
     _job = None
-    _timer = None
 
     def _setup(self, context):
         """(sizes, folder, core scene) or None after reporting the one line that says why."""
@@ -168,19 +209,11 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
         sizes, _, scene, data = setup
         seconds, how = estimate(data, sizes)
         cam = data["camera"]
-        self.estimate_text = (
+        text = (
             f"{len(configs(sizes))} renders of {cam['width']} x {cam['height']} px, "
             f"{len(scene.polygons):,} polygons: about {duration(seconds)}|{how}"
         )
-        self.background = context.window is not None
-        return context.window_manager.invoke_props_dialog(self, width=460)
-
-    def draw(self, context):
-        col = self.layout.column(align=True)
-        for line in self.estimate_text.split("|"):
-            col.label(text=line)
-        col.label(text="It runs in the background: Esc cancels.")
-        self.layout.prop(self, "sizes")
+        return self.confirm(context, text, 460)
 
     def execute(self, context):
         setup = self._setup(context)
@@ -199,12 +232,7 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
                 on_message=lambda message: done.append(message[1:]),
             )
             self._job = jobs.Job(work).start()
-            wm = context.window_manager
-            wm.progress_begin(0.0, 1.0)
-            self._timer = wm.event_timer_add(0.2, window=context.window)
-            wm.modal_handler_add(self)
-            jobs.STOP.clear()
-            jobs.ACTIVE.add(self.bl_idname)
+            self.start_ui(context)
             return {"RUNNING_MODAL"}
         self._job = jobs.Job(comparison_work(scene, sizes, folder, done))
         # Blocking (scripts, background mode): the same work, in this thread.
@@ -239,15 +267,6 @@ class RAYTREE_OT_compare_mesh_sizes(bpy.types.Operator):
         while self._done:
             alg, n, image = self._done.pop(0)
             write_own_image(image_name(alg, n), image)
-
-    def _stop_ui(self, context):
-        jobs.ACTIVE.discard(self.bl_idname)
-        wm = context.window_manager
-        if self._timer is not None:
-            wm.event_timer_remove(self._timer)
-            self._timer = None
-            wm.progress_end()
-            context.workspace.status_text_set(None)
 
     def cancel(self, context):
         # Also what Blender calls when it drops the handler (file loaded, window closed): the

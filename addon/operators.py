@@ -158,12 +158,21 @@ class RAYTREE_OT_render(bpy.types.Operator):
             return _outcome(self, context, dict(engine.LAST))
         wm = context.window_manager
         self._timer = wm.event_timer_add(0.1, window=context.window)
+        self._seen_running = False
         wm.modal_handler_add(self)
+        jobs.ACTIVE.add("raytree.render")  # raytree.cancel's poll: Esc in any window
         return {"RUNNING_MODAL"}
 
     def modal(self, context, event):
-        # Every event passes through: Esc belongs to Blender's render job.
-        if event.type != "TIMER" or bpy.app.is_job_running("RENDER"):
+        # Every event passes through: Esc belongs to Blender's render job (and raytree.cancel).
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        running = bpy.app.is_job_running("RENDER")
+        self._seen_running = self._seen_running or running
+        # Done once the engine has said how it ended (engine.LAST), or the job ran and is gone;
+        # the job may start a moment after invoke, so "not running" alone is not the end.
+        ended = engine.LAST.get("status") is not None or self._seen_running
+        if running or not ended:
             return {"PASS_THROUGH"}
         self.cancel(context)
         result = _outcome(self, context, dict(engine.LAST))
@@ -173,6 +182,8 @@ class RAYTREE_OT_render(bpy.types.Operator):
 
     def cancel(self, context):
         jobs.drop(getattr(self, "_req", None))
+        jobs.ACTIVE.discard("raytree.render")
+        CANCEL.clear()  # an Esc that came after the render's end must not stop the next one
         if self._timer is not None:
             context.window_manager.event_timer_remove(self._timer)
             self._timer = None

@@ -99,7 +99,7 @@ class RAYTREE_PT_compare(RayTreeRenderSubPanel, bpy.types.Panel):
         layout = self.layout
         s = context.scene.raytree
         layout.prop(s, "compare_dir", text="Folder")
-        if jobs.ACTIVE:
+        if jobs.ACTIVE - {"raytree.render"}:
             layout.label(text="Comparing in the background: Esc cancels", icon="SORTTIME")
         layout.operator(
             "raytree.compare_mesh_sizes", text="Compare Mesh Sizes (n = 2..8)", icon="GRAPH"

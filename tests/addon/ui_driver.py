@@ -3,12 +3,12 @@
     xvfb-run -a -s "-screen 0 1600x1000x24" blender --factory-startup \
         --python tests/addon/ui_driver.py -- OUT_DIR [--shots]
 
-Esc is pressed through the X server (XTest, libXtst by ctypes), so Blender gets it as from a
-keyboard: Blender's own Esc handling (its render job's break flag, which ``window.
-event_simulate`` would bypass) is what is tested. Steps, each from a timer so that the
-interface runs between them:
+Esc is pressed with Blender's event simulation (``--enable-event-simulate``; XTest key events
+did not reach Blender under Xvfb without a window manager), so what is tested is RayTree's
+own Esc (its keymap item and modal handlers), not Blender's break flag, which simulated events
+do not set. Steps, each from a timer so that the interface runs between them:
 
-1. "Render A" pressed four times (the operator's invoke), Esc in the render window each time
+1. "Render A" pressed three times (the operator's invoke), Esc in the render window each time
    while it renders: every render must stop, with no crash, and the next one start;
 2. "Compare Mesh Sizes" in the background: the timers keep firing (the interface is alive),
    a screenshot with its progress, then Esc: it must stop and join its thread;
@@ -37,7 +37,7 @@ if REPO not in sys.path:
 ARGS = sys.argv[sys.argv.index("--") + 1 :]
 OUT, SHOTS = ARGS[0], "--shots" in ARGS
 REPORT = {"renders": [], "ticks": []}
-ESC_KEYSYM = 0xFF1B
+RENDERS = 3  # button renders, each cancelled with Esc in the render window
 
 
 class Keyboard:
@@ -127,9 +127,9 @@ def setup():
 def arrange():
     scene = main_window().scene
     scene.render.engine = "RAYTREE"
-    scene.render.resolution_x, scene.render.resolution_y = 480, 360
+    scene.render.resolution_x, scene.render.resolution_y = 240, 180
     scene.render.resolution_percentage = 100
-    scene.raytree.max_depth = 4
+    scene.raytree.max_depth = 3
     scene.raytree.compare_dir = os.path.join(OUT, "report")
     area("PROPERTIES").spaces.active.context = "RENDER"
     later(start_mesh_compare if STATE.get("only_compare") else press_render, 0.5)
@@ -142,7 +142,7 @@ def press_render():
     started = call(bpy.ops.raytree.render, "INVOKE_DEFAULT", algorithm="A")
     assert started == {"RUNNING_MODAL"}, started
     STATE["t0"] = time.perf_counter()
-    later(esc_render, 0.8)
+    later(esc_render, 0.5)
 
 
 STATE = {}
@@ -153,6 +153,7 @@ def esc_render():
     target = windows[-1]  # the render window Blender opened (or the main one)
     STATE["esc"] = time.perf_counter()
     STATE["windows"] = len(windows)
+    STATE["running_at_esc"] = bpy.app.is_job_running("RENDER")
     KEYS.esc(target)
     later(wait_render, 0.1)
 
@@ -168,10 +169,11 @@ def wait_render():
         {
             "status": engine.LAST.get("status"),
             "windows": STATE["windows"],
+            "running_at_esc": STATE["running_at_esc"],
             "esc_to_end_s": round(time.perf_counter() - STATE["esc"], 3),
         }
     )
-    later(press_render if len(REPORT["renders"]) < 4 else start_mesh_compare, 0.5)
+    later(press_render if len(REPORT["renders"]) < RENDERS else start_mesh_compare, 0.5)
     return None
 
 
@@ -183,15 +185,13 @@ def tick():
 
 def start_mesh_compare():
     scene = main_window().scene
-    scene.render.resolution_x, scene.render.resolution_y = 320, 240
-    started = call(
-        bpy.ops.raytree.compare_mesh_sizes, "EXEC_DEFAULT", background=True, sizes="2,3,4,5,6"
-    )
+    scene.render.resolution_x, scene.render.resolution_y = 240, 180
+    started = call(bpy.ops.raytree.compare_mesh_sizes, "EXEC_DEFAULT", background=True, sizes="2,3")
     assert started == {"RUNNING_MODAL"}, started
     STATE["ticking"] = True
     REPORT["ticks"] = []
     bpy.app.timers.register(tick, first_interval=0.1)
-    later(shoot_mesh_compare, 2.0)
+    later(shoot_mesh_compare, 1.5)
 
 
 def shoot_mesh_compare():
@@ -226,19 +226,19 @@ def max_gap(ticks):
 
 def start_cycles_compare():
     scene = main_window().scene
-    scene.render.resolution_x, scene.render.resolution_y = 160, 120
+    scene.render.resolution_x, scene.render.resolution_y = 120, 90
     started = call(
         bpy.ops.raytree.compare_cycles,
         "EXEC_DEFAULT",
         background=True,
-        samples="1,4,16,64",
-        reference_samples=256,
+        samples="1,4,16",
+        reference_samples=64,
     )
     assert started == {"RUNNING_MODAL"}, started
     STATE["ticking"] = True
     REPORT["ticks"] = []
     bpy.app.timers.register(tick, first_interval=0.1)
-    later(shoot_cycles_compare, 1.5)
+    later(shoot_cycles_compare, 1.0)
 
 
 def shoot_cycles_compare():

@@ -207,7 +207,11 @@ def check_user_render_settings_are_restored():
         images_after - images_before
     )
     side = bpy.data.images[cc.SIDE_BY_SIDE_IMAGE]
-    assert tuple(side.size) == (3 * W + 4, H), tuple(side.size)
+    # The three pictures and, above them, the band of their labels (cycles_report.label_band:
+    # the font's 7 rows and 2 rows of margin above and below, at scale 1 for this width).
+    from addon import cycles_report
+
+    assert tuple(side.size) == (3 * W + 4, H + cycles_report.GLYPH_H + 4), tuple(side.size)
     for name in ("results.json", "report.md", "side_by_side.png", "difference.png"):
         assert name in written, (name, written)
     assert [r["samples"] for r in results["cycles"]] == [1, 2]
