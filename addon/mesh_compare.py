@@ -247,8 +247,10 @@ class RAYTREE_OT_compare_mesh_sizes(BackgroundComparison, bpy.types.Operator):
     def modal(self, context, event):
         if event.type == "ESC" or jobs.STOP.is_set():
             jobs.STOP.clear()
-            self.cancel(context)  # the core stops within one chunk of work; joined here
-            self.report({"WARNING"}, "RayTree: comparison cancelled (no report written)")
+            self.cancel(context)  # the process terminated, the thread joined, here
+            if self._job.result is not None:  # it had finished before the Esc was seen
+                return self._finish(context)
+            self.report({"WARNING"}, "RayTree: comparison cancelled")
             return {"CANCELLED"}
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
@@ -279,7 +281,7 @@ class RAYTREE_OT_compare_mesh_sizes(BackgroundComparison, bpy.types.Operator):
         self._keep_images()
         job = self._job
         if isinstance(job.error, (core.RenderCancelled, jobs.JobCancelled)):
-            self.report({"WARNING"}, "RayTree: comparison cancelled (no report written)")
+            self.report({"WARNING"}, "RayTree: comparison cancelled")
             return {"CANCELLED"}
         if isinstance(job.error, OSError):
             err = job.error

@@ -48,10 +48,13 @@ def test_modal_renders_and_comparisons_in_the_real_interface(blender_cli, tmp_pa
     assert all(r["status"] in ("ok", "cancelled") for r in report["renders"]), report
     assert all(r["windows"] == 2 for r in report["renders"]), "shown in the render window"
     # Both comparisons were running in the background (the modal operator returned at once)
-    # and stopped on Esc; the Cycles one put the render engine back.
+    # and ended (stopped by Esc, unless done before it); the Cycles one put the engine back.
     assert "mesh_compare" in report and "cycles_compare" in report, report
     assert report["cycles_compare"]["engine_after"] == "RAYTREE"
-    assert not (tmp_path / "report" / "results.json").exists(), "a cancelled comparison: no report"
+    # One that finished before its Esc was seen is reported as finished, with its report (a
+    # cancelled one writes none, unless the Esc came between the report's writing and its end).
+    if report["mesh_compare"]["finished"]:
+        assert (tmp_path / "report" / "results.json").exists(), report["mesh_compare"]
 
 
 @pytest.mark.blender_cli

@@ -211,6 +211,7 @@ def wait_mesh_compare():
             raise RuntimeError("the comparison did not stop within 60 s of Esc")
         return 0.05
     REPORT["mesh_compare"] = {
+        "finished": bool(main_window().scene.raytree.last_compare),  # else cancelled
         "esc_to_end_s": round(time.perf_counter() - STATE["esc"], 3),
         "ticks": len(REPORT["ticks"]),
         "max_tick_gap_s": max_gap(REPORT["ticks"]),
