@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import bpy
 
-from . import viewport
+from . import jobs, viewport
 from .core import core
 from .props import label as algorithm_label
+from .registration import classes_factory
 from .rendering import (
     RenderFailed,
     blender_result,
@@ -33,10 +34,17 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
     bl_use_shading_nodes_custom = False
 
     def render(self, depsgraph):
+        # A panel button's render (addon/jobs.py): its algorithm, or only the export.
+        request = jobs.take()
+        if request is not None and request.export is not None:
+            request.outcome["export"] = request.export(depsgraph)
+            return
         LAST.clear()
         LAST["status"] = None
         settings = depsgraph.scene.raytree
         algorithm, mesh = settings.algorithm, settings.mesh
+        if request is not None:
+            algorithm, mesh = request.algorithm, request.mesh
         label = algorithm_label(algorithm, mesh)
         warnings = []
         try:
@@ -151,7 +159,7 @@ COMPAT_PANELS = (
 )
 _added_to = []
 classes = (RayTreeRenderEngine,)
-_register_classes, _unregister_classes = bpy.utils.register_classes_factory(classes)
+_register_classes, _unregister_classes = classes_factory(classes)
 
 
 def register():

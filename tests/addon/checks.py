@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+import time
 
 import bpy
 import numpy as np
@@ -876,9 +877,6 @@ def _close(a, b, tol=1e-5):
     return a == b
 
 
-CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}
-
-
 def needs_tmp(fn):
     import inspect
 
@@ -1124,4 +1122,219 @@ def check_render_blend_writes_a_cropped_region_as_the_engine_renders_it(tmp):
     assert size == (W // 2, H // 2), size
 
 
-CHECKS.update({name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")})
+# ---------------------------------------------------------------- the buttons as F12
+
+
+def _f12_like_scene():
+    """The room, plus what the viewport and F12 see differently: an object hidden in the
+    viewport only (hide_viewport), one hidden with the eye icon (hide_set), one hidden from
+    renders (hide_render), and a subdivision with more render levels than viewport levels."""
+    room()
+    v, f = cube_data(0.6)
+    add_mesh("viewport_off", v, f, location=(-1.5, 0.5, 0.3)).hide_viewport = True
+    add_mesh("eye_off", v, f, location=(1.0, -0.5, 0.3)).hide_set(True)
+    add_mesh("render_off", v, f, location=(0, -1.0, 0.3)).hide_render = True
+    smooth = add_mesh("smooth", v, f, location=(-0.5, -1.5, 0.3))
+    mod = smooth.modifiers.new("Subdivision", "SUBSURF")
+    mod.levels, mod.render_levels = 0, 1
+    return bpy.context.scene
+
+
+def check_buttons_render_what_f12_renders():
+    from addon import operators
+
+    scene = _f12_like_scene()
+    scene.render.engine = "RAYTREE"
+    scene.raytree.algorithm = "B"  # F12's setting: the button's own algorithm must win
+    bpy.ops.render.render()
+    f12 = engine.LAST["scene"]
+    assert bpy.ops.raytree.render(algorithm="A") == {"FINISHED"}
+    button = engine.LAST["scene"]
+    assert engine.LAST["label"] == "A", engine.LAST["label"]
+    names = {m["name"]: len(m["faces"]) for m in button["meshes"]}
+    assert names == {m["name"]: len(m["faces"]) for m in f12["meshes"]}
+    # What F12 renders: hidden in the viewport is still rendered, hide_render is not, and a
+    # modifier gives its render levels (a cube subdivided once: 24 faces).
+    assert "viewport_off" in names and "eye_off" in names and "render_off" not in names, names
+    assert names["smooth"] == 24, names["smooth"]
+    img = rendering.find_own_image("RayTree A")
+    px = np.empty(W * H * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    want = core.render(core.load_scene(f12), "A").image
+    assert np.allclose(px.reshape(H, W, 4)[::-1, :, :3], want, rtol=1e-6, atol=1e-7)
+    # The comparisons export the same scene (the render depsgraph, through the engine).
+    (data,), _ = operators.export_for_render(bpy.context)
+    assert {m["name"] for m in data["meshes"]} == set(names)
+    assert scene.raytree.algorithm == "B", "the F12 setting is left as it was"
+
+
+def check_button_render_with_another_engine_puts_it_back():
+    room()
+    scene = bpy.context.scene
+    scene.render.engine = "BLENDER_WORKBENCH"
+    assert bpy.ops.raytree.render(algorithm="A") == {"FINISHED"}
+    assert scene.render.engine == "BLENDER_WORKBENCH"
+    assert rendering.find_own_image("RayTree A") is not None
+
+
+def check_override_starts_from_the_mapped_values():
+    mat = principled("shiny", **{"Base Color": (0.5, 0.6, 0.7, 1), "Roughness": 0.5})
+    mapped = export.material_to_paper(mat, [])
+    mat.raytree.use_override = True
+    got = export.material_to_paper(mat, [])
+    for key in ("ka", "kd", "ks", "shininess", "kt", "ior"):
+        assert math.isclose(got[key], mapped[key], rel_tol=1e-6, abs_tol=1e-7), key
+    assert not math.isclose(mapped["shininess"], 10.0), "not the property's default"
+    mat.raytree.kd = 0.25  # then the user's own value is used
+    assert math.isclose(export.material_to_paper(mat, [])["kd"], 0.25)
+
+
+def check_report_folder_stays_the_blend_folder_and_ours(tmp):
+    room()
+    scene = bpy.context.scene
+    blend_dir = os.path.join(tmp, "project", "shots")
+    os.makedirs(blend_dir)
+    bpy.ops.wm.save_as_mainfile(filepath=os.path.join(blend_dir, "shot.blend"))
+    scene = bpy.context.scene
+    elsewhere = os.path.join(tmp, "elsewhere")
+    os.makedirs(elsewhere)
+    theirs = os.path.join(elsewhere, "report.md")
+    with open(theirs, "w", encoding="utf-8") as fh:
+        fh.write("not RayTree's\n")
+    scene.raytree.compare_dir = "//../../elsewhere/"
+    try:
+        bpy.ops.raytree.compare_mesh_sizes(sizes="2")
+    except RuntimeError as exc:
+        assert "leads out of the .blend's folder" in str(exc), str(exc)
+    else:
+        raise AssertionError("a report folder that climbs out of the .blend's folder is refused")
+    assert os.listdir(elsewhere) == ["report.md"]
+    # A folder the user picked (absolute) that holds other files: the report goes into a
+    # RayTree subfolder there, and the user's report.md is left as it was.
+    scene.raytree.compare_dir = elsewhere
+    assert bpy.ops.raytree.compare_mesh_sizes(sizes="2") == {"FINISHED"}
+    with open(theirs, encoding="utf-8") as fh:
+        assert fh.read() == "not RayTree's\n"
+    sub = os.path.join(elsewhere, "raytree_report")
+    assert os.path.exists(os.path.join(sub, "report.md")), os.listdir(elsewhere)
+    assert os.path.exists(os.path.join(sub, ".raytree-report"))
+    # Inside the .blend's folder, '//' works, and a second run rewrites its own report.
+    scene.raytree.compare_dir = "//raytree_compare/"
+    for _ in range(2):
+        assert bpy.ops.raytree.compare_mesh_sizes(sizes="2") == {"FINISHED"}
+    assert os.path.exists(os.path.join(blend_dir, "raytree_compare", "results.json"))
+
+
+def check_comparison_jobs_cancel_repeatedly():
+    """The comparison's thread, started and cancelled again and again (as Esc does): each
+    cancel returns with the thread gone, an error that says cancelled, and no image kept
+    beyond the renders finished before it."""
+    from addon import jobs, mesh_compare, operators
+
+    room(resolution=(120, 90))
+    (data,), _ = operators.export_for_render(bpy.context)
+    scene = core.load_scene(data)
+    for k in range(6):
+        done = []
+        job = jobs.Job(mesh_compare.comparison_work(scene, [2, 3], None, done)).start()
+        if k % 2:
+            while job.running and not done:
+                pass  # cancel after the first render came back
+        assert job.cancel(wait=True, timeout=30), "the thread ended"
+        assert not job.running
+        if job.error is None:
+            continue  # it finished before the cancel arrived: a whole result
+        assert isinstance(job.error, (core.RenderCancelled, jobs.JobCancelled)), job.error
+        assert len(done) < 7
+    # And the engine's request is never left behind for the next F12.
+    jobs.request(jobs.EngineRequest(algorithm="C"))
+    jobs.drop()
+    assert jobs.take() is None
+
+
+def check_comparison_estimate():
+    from addon import mesh_compare, operators
+
+    room(resolution=(320, 240))
+    (data,), _ = operators.export_for_render(bpy.context)
+    seconds, how = mesh_compare.estimate(data, [2, 4])
+    assert seconds > 0 and "trial" in how, (seconds, how)
+    small, factor = mesh_compare._shrunk(data)
+    cam = small["camera"]
+    assert cam["width"] * cam["height"] <= mesh_compare.TRIAL_PIXELS * 1.1
+    assert math.isclose(cam["width"] / cam["height"], 320 / 240, rel_tol=0.05)
+    assert math.isclose(factor, 320 * 240 / (cam["width"] * cam["height"]))
+
+
+def check_button_renders_cancel_again_and_again():
+    """A button render cancelled at its first, second, ... progress report, again and again
+    (as Esc does, through raytree.cancel's flag): each stops with no image, leaves no request
+    for the next F12, and the render after the last cancel runs whole."""
+    from addon import jobs
+
+    room(resolution=(160, 120))
+    scene = bpy.context.scene
+    scene.render.engine = "RAYTREE"
+    seen = []
+    count = []
+    rendering.PROGRESS_HOOKS.append(lambda f, p: count.append(p))
+    try:
+        bpy.ops.raytree.render(algorithm="A")
+    finally:
+        rendering.PROGRESS_HOOKS.pop()
+    working = len([p for p in count if p != "done"])  # reports before the last chunk's end
+    bpy.data.images.remove(rendering.find_own_image("RayTree A"))
+
+    def cancel_at(k):
+        def hook(fraction, phase):
+            seen.append(phase)
+            if len(seen) >= k:
+                rendering.CANCEL.set()
+
+        return hook
+
+    for k in [1, working - 1, 1, max(1, working // 2), 1]:
+        seen.clear()
+        hook = cancel_at(k)
+        rendering.PROGRESS_HOOKS.append(hook)
+        try:
+            assert bpy.ops.raytree.render(algorithm="A") == {"CANCELLED"}, k
+        finally:
+            rendering.PROGRESS_HOOKS.remove(hook)
+        assert engine.LAST.get("status") == "cancelled" and "done" not in seen, (k, seen)
+        assert rendering.find_own_image("RayTree A") is None
+        assert not rendering.CANCEL.is_set() and jobs.take() is None
+    assert bpy.ops.raytree.render(algorithm="A") == {"FINISHED"}
+    assert rendering.find_own_image("RayTree A") is not None
+
+
+def check_comparison_process_cancels_again_and_again():
+    """The modal comparison's process (addon/jobs.py), started and cancelled repeatedly: the
+    process is terminated and joined every time; uncancelled, it gives the report's records."""
+    from addon import jobs, operators
+
+    room(resolution=(64, 48))
+    (data,), _ = operators.export_for_render(bpy.context)
+    for _ in range(3):
+        images = []
+        job = jobs.Job(
+            jobs.in_process(
+                jobs.compare_mesh_sizes_child, data, [2, 3], None, on_message=images.append
+            )
+        ).start()
+        assert job.cancel(wait=True, timeout=30) and not job.running
+        assert job.error is None or isinstance(job.error, jobs.JobCancelled), job.error
+    images = []
+    job = jobs.Job(
+        jobs.in_process(jobs.compare_mesh_sizes_child, data, [2], None, on_message=images.append)
+    ).start()
+    while job.running:
+        time.sleep(0.05)
+    assert job.error is None, job.error
+    got = [(r["algorithm"], r["mesh"]) for r in job.result["records"]]
+    assert got == [("A", 1), ("B", 2), ("B-adaptive", 2)], got
+    assert [m[0] for m in images] == ["image"] * 3 and images[0][3].shape == (48, 64, 3)
+
+
+# Every check_ function of this module, by name (the lanes run them one by one).
+CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}
