@@ -13,7 +13,7 @@ from bpy.props import (
     StringProperty,
 )
 
-from .core import table
+from .core import limits, table
 from .registration import classes_factory, remove_property
 
 # The enum offers every algorithm of the core's table (A and B of the paper, B-adaptive, C and D
@@ -110,7 +110,7 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         default=1,
         min=1,
         soft_max=8,
-        max=64,
+        max=limits.MAX_WORKERS,  # the one rule of every entry point
         description="Worker processes that grow the ray trees (2 uses both cores of a "
         "2-core machine); the image is the same for any number",
     )

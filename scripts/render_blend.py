@@ -43,6 +43,7 @@ from blend_cli import (  # noqa: E402
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 PROG = "render_blend"
+MAX_WORKERS = 64
 
 
 class RenderFailed(Exception):
@@ -80,8 +81,11 @@ def checked_arguments():
     args, blend = arguments(parse, script_opens=True)
     if not 2 <= args.mesh <= 64:  # the panel's Mesh Size range; n = 1 would be A's ray per pixel
         raise BadInput(f"--mesh: must be 2 to 64, got {args.mesh}")
-    if not 1 <= args.workers <= 64:  # the panel's Workers range
-        raise BadInput(f"--workers: must be 1 to 64, got {args.workers}")
+    # The core's rule (raytree_core/algorithms/limits.py, MAX_WORKERS), written out here: the
+    # arguments are checked before Blender starts, in any Python (the --blender launcher), where
+    # the core's numpy may not import; tests/addon/test_packaging.py keeps the two equal.
+    if not 1 <= args.workers <= MAX_WORKERS:
+        raise BadInput(f"--workers: must be 1 to {MAX_WORKERS}, got {args.workers}")
     check_writable(args.out, "--out", (".png", ".npy"))
     if args.stats:
         check_writable(args.stats, "--stats", (".json",))

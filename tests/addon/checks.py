@@ -1111,10 +1111,9 @@ def check_render_blend_writes_a_cropped_region_as_the_engine_renders_it(tmp):
         bpy.ops.render.render()
     except RuntimeError:
         pass
-    result = engine.LAST.get("result")
-    if engine.LAST.get("status") != "ok" or result.image.shape[:2] == (H, W):
-        raise Skip("the engine does not render a cropped render region (F12's part)")
-    image = result.image
+    # What Blender's Render Result holds with "Crop to Render Region": the region alone.
+    assert engine.LAST.get("status") == "ok", engine.LAST.get("message")
+    image = engine.LAST["image"]
     path = os.path.join(tmp, "crop.png")
     _render_blend_module().write_png(path, image)
     size, _ = _png_size_and_pixels(path)

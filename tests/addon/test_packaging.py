@@ -143,3 +143,16 @@ def test_blenders_tool_validates_the_34_zip_and_refuses_a_bad_manifest(blender_e
         fh.write(text.replace('tagline = "', 'tagline = "' + "x" * 64))
     with pytest.raises(build_addon_zip.BuildError, match="tagline"):
         build_addon_zip.validate(source, blender_ext)
+
+
+def test_one_workers_rule_everywhere():
+    # The core's limit (render() and the CLI check it) is the headless script's, which has to
+    # write it out (it checks its arguments before Blender, in any Python), and the panel's.
+    from raytree_core.algorithms.limits import MAX_WORKERS
+
+    with open(os.path.join(REPO, "scripts", "render_blend.py"), encoding="utf-8") as fh:
+        script = fh.read()
+    assert f"MAX_WORKERS = {MAX_WORKERS}\n" in script
+    with open(os.path.join(REPO, "addon", "props.py"), encoding="utf-8") as fh:
+        props = fh.read()
+    assert "max=limits.MAX_WORKERS" in props
