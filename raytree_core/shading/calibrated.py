@@ -49,7 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.normals import light_cosine
+from .lights import toward_lights
 from .model import Branches
 from .paper import light_through
 
@@ -107,13 +107,7 @@ def local_radiance(scene, hits, stats, search, monitor=None):
     shadow_t = m.transparent[scene.polygons.material]
     P = hits.point
     diffuse = np.any(albedo > 0, axis=1)
-    for li, light in enumerate(scene.lights):
-        if monitor is not None:
-            monitor.tick(li, len(scene.lights), "light")
-        to_light = light.position - P
-        dist = np.linalg.norm(to_light, axis=1)
-        L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
-        n_dot_l = light_cosine(scene, hits, L)
+    for li, light, L, dist, n_dot_l in toward_lights(scene, hits, monitor):
         idx = np.nonzero((n_dot_l > 0) & (dist > 0) & diffuse)[0]
         if len(idx) == 0:
             continue

@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..geometry.normals import light_cosine
+
 
 @dataclass
 class Light:
@@ -133,3 +135,17 @@ def spot_edge(
         return (cos_theta > cos_half).astype(np.float64)
     width = (1 - cos_half) * blend
     return smoothstep((cos_theta - cos_half) / width)
+
+
+def toward_lights(scene, hits, monitor=None):
+    """For each light of the scene, in order: (index, light, unit vectors L from the hit points
+    to it, distances, and the cosine N.L with the shading normal, geometry/normals.py), the
+    quantities every shading model starts from. ``monitor`` is ticked once per light, so that a
+    scene of thousands of lights still reports progress and hears a cancel."""
+    for li, light in enumerate(scene.lights):
+        if monitor is not None:
+            monitor.tick(li, len(scene.lights), "light")
+        to_light = light.position - hits.point
+        dist = np.linalg.norm(to_light, axis=1)
+        L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
+        yield li, light, L, dist, light_cosine(scene, hits, L)

@@ -35,8 +35,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..geometry.normals import light_cosine
 from ..geometry.rays import Rays
+from .lights import toward_lights
 from .model import Branches
 
 # What one child adds is saturated here: with a tiny min_distance, a deep tree of nearly
@@ -87,13 +87,7 @@ def local_colour(scene, hits, stats, search, monitor=None):
     lit_bits = np.zeros(len(mat), dtype=np.int64)
     kt_poly = m.kt[scene.polygons.material]
     P, N, V = hits.point, hits.normal, hits.view
-    for li, light in enumerate(scene.lights):
-        if monitor is not None:
-            monitor.tick(li, len(scene.lights), "light")
-        to_light = light.position - P
-        dist = np.linalg.norm(to_light, axis=1)
-        L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
-        n_dot_l = light_cosine(scene, hits, L)
+    for li, light, L, dist, n_dot_l in toward_lights(scene, hits, monitor):
         reach = (n_dot_l > 0) & (dist > 0) & ((kd > 0) | (ks > 0))
         idx = np.nonzero(reach)[0]
         if light.has_beam and len(idx):
