@@ -11,13 +11,13 @@ import os
 
 if os.path.isdir(os.path.join(os.path.dirname(__file__), "raytree_core")):  # the zip's copy
     from . import raytree_core as core
-    from .raytree_core.algorithms import limits, table
+    from .raytree_core.algorithms import limits, parallel, table
     from .raytree_core.analysis import compare, metrics
     from .raytree_core.io import imageio
 else:  # a checkout of the repository, with its root on sys.path
     import raytree_core as core
-    from raytree_core.algorithms import limits, table
+    from raytree_core.algorithms import limits, parallel, table
     from raytree_core.analysis import compare, metrics
     from raytree_core.io import imageio
 
-__all__ = ["compare", "core", "imageio", "limits", "metrics", "table"]
+__all__ = ["compare", "core", "imageio", "limits", "metrics", "parallel", "table"]

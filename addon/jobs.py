@@ -17,7 +17,6 @@ This module imports no bpy: the tests drive it without Blender.
 
 from __future__ import annotations
 
-import importlib
 import threading
 from dataclasses import dataclass, field
 
@@ -176,17 +175,13 @@ def in_process(fn, *args, on_message=None):
     def work(progress, cancelled):
         # Imported here, and with the core's parallel module, which drops the main-module
         # alias multiprocessing makes (Blender 3.4 segfaults at exit on it otherwise).
-        import multiprocessing as mp
+        from .core import parallel
 
-        from .core import core
-
-        parallel = importlib.import_module(core.__name__ + ".algorithms.parallel")
-        parallel._drop_blender_main_alias()
-        ctx = mp.get_context("spawn")
-        ctx.set_executable(parallel.python_executable())
+        parallel.drop_blender_main_alias()
+        ctx = parallel.spawn_context()
         conn, child = ctx.Pipe(duplex=False)
         proc = ctx.Process(target=_child, args=(child, fn, args), daemon=True)
-        parallel._start_without_main(proc)  # never re-run Blender's main module
+        parallel.start_without_main(proc)  # never re-run Blender's main module
         child.close()
         try:
             return _relay(conn, proc, progress, cancelled, on_message)

@@ -81,7 +81,7 @@ def _inside_blender() -> bool:
     return os.path.basename(binary).lower().startswith("blender")
 
 
-def _drop_blender_main_alias() -> None:
+def drop_blender_main_alias() -> None:
     """Keeps Blender from crashing at exit after a render with workers.
 
     multiprocessing's first import aliases the current main module as
@@ -95,7 +95,7 @@ def _drop_blender_main_alias() -> None:
         sys.modules.pop("__mp_main__", None)
 
 
-_drop_blender_main_alias()
+drop_blender_main_alias()
 
 
 def _prefix_python() -> str | None:
@@ -137,7 +137,16 @@ def python_executable() -> str:
     )
 
 
-def _start_without_main(process) -> None:
+def spawn_context():
+    """multiprocessing's ``spawn`` context with the worker interpreter (python_executable).
+    Set every time: the executable is a global of multiprocessing.spawn, so a choice made for
+    an earlier pool (another RAYTREE_PYTHON) would otherwise stay."""
+    ctx = mp.get_context("spawn")
+    ctx.set_executable(python_executable())
+    return ctx
+
+
+def start_without_main(process) -> None:
     """Starts a spawned process that does not re-run the caller's main script, and that is
     born deaf to Ctrl-C.
 
@@ -396,11 +405,7 @@ class WorkerPool(TilePool):
         if self.started:
             return
         self.started = True
-        ctx = mp.get_context("spawn")
-        exe = python_executable()
-        # Always set: the executable is a global of multiprocessing.spawn, so a choice made for
-        # an earlier pool (another RAYTREE_PYTHON) would otherwise stay.
-        ctx.set_executable(exe)
+        ctx = spawn_context()
         try:
             for w in range(self.workers):
                 parent, child = ctx.Pipe()
@@ -408,12 +413,14 @@ class WorkerPool(TilePool):
                 self.procs.append(p)
                 self.conns.append(parent)
                 self.senders.append(_Sender(parent))
-                _start_without_main(p)
+                start_without_main(p)
                 child.close()
                 self.senders[w].put((self.scene, self.search))
         except OSError as exc:  # e.g. the interpreter exited at once: the pipe broke
             self.close()
-            raise WorkerError(f"cannot start a worker process with {exe}: {exc}") from None
+            raise WorkerError(
+                f"cannot start a worker process with {python_executable()}: {exc}"
+            ) from None
         except BaseException:
             self.close()
             raise
