@@ -15,6 +15,7 @@ from bpy_extras.io_utils import ExportHelper
 from . import engine, jobs
 from .core import core, imageio
 from .export import ExportError, export_scene
+from .export.images import with_files
 from .props import ALGORITHMS, DEFAULT_ALGORITHM, image_name
 from .registration import classes_factory
 from .rendering import CANCEL, RenderFailed, total_rays, total_seconds, write_own_image
@@ -223,6 +224,7 @@ class RAYTREE_OT_export_scene(bpy.types.Operator, ExportHelper):
         try:
             data = export_scene(context.evaluated_depsgraph_get(), warnings)
             core.load_scene(data)  # never write a file the core would refuse
+            data = with_files(data, path, imageio.write_array)  # texture images beside it
             write_text_atomic(path, scene_json_text(data))
         except (ExportError, core.SceneError) as exc:
             self.report({"ERROR"}, str(exc))

@@ -99,6 +99,7 @@ def _scene_dict(ctx, camera, lights):
         "materials": ctx.materials.entries,
         "meshes": ctx.reader.meshes,
         "lights": lights,
+        **ctx.materials.images.keys(),  # images the materials' textures read (images.py)
     }
 
 

@@ -16,6 +16,7 @@ from ..mapping import (
     new_closures,
     principled_to_paper,
 )
+from . import images
 
 DEFAULT_MATERIAL_NAME = "(default)"
 # Deeper node trees are cut there (a guard against a cycle through node groups).
@@ -60,20 +61,16 @@ def _value(node, *names, default=None):
     return _socket(node, *names, default=default)[0]
 
 
-def _principled_inputs(node, mat, warnings):
-    """principled_to_paper's arguments from a Principled BSDF node (3.x or 4+ sockets)."""
-    base, linked = _socket(node, "Base Color", default=(0.8, 0.8, 0.8, 1.0))
+def _principled_inputs(node, mat, warnings, white_base=False):
+    """principled_to_paper's arguments from a Principled BSDF node (3.x or 4+ sockets); with
+    ``white_base`` (an image texture gives the colour) the base colour is white."""
+    base, _ = _socket(node, "Base Color", default=(0.8, 0.8, 0.8, 1.0))
     if node.inputs.get("Specular IOR Level") is not None:
         specular, ior_level = _value(node, "Specular IOR Level"), True
     else:
         specular, ior_level = _value(node, "Specular", default=0.5), False
-    if linked:
-        warnings.append(
-            f"material '{mat.name}': Base Color is driven by a node link (texture?); "
-            "RayTree uses the socket's own colour"
-        )
     return (
-        base,
+        (1.0, 1.0, 1.0) if white_base else base,
         _value(node, "Metallic", default=0.0),
         _value(node, "Roughness", default=0.5),
         _value(node, "Transmission Weight", "Transmission", default=0.0),
@@ -82,6 +79,28 @@ def _principled_inputs(node, mat, warnings):
         _value(node, "Alpha", default=1.0),
         ior_level,
     )
+
+
+def _linked_inputs_warning(node, mat, textured, warnings):
+    """One warning naming ``node`` and its linked inputs that RayTree reads as their own
+    values (all but a Base Color or Color fed by an image texture)."""
+    handled = images.colour_socket(node) if textured else None
+    linked = [
+        f"{sock.name} (from '{sock.links[0].from_node.name}')"
+        for sock in node.inputs
+        if sock.is_linked and sock != handled
+    ]
+    if linked:
+        warnings.append(
+            f"material '{mat.name}': '{node.name}' reads {', '.join(linked)} as the sockets' "
+            "own values (only an Image Texture's colour is followed)"
+        )
+
+
+def _diffuse_node(mat):
+    """The Diffuse BSDF that feeds the material's active output, or None."""
+    node = _surface_node(mat)
+    return node if node is not None and node.bl_idname == "ShaderNodeBsdfDiffuse" else None
 
 
 def _viewport_inputs(mat):
@@ -100,15 +119,29 @@ def _viewport_inputs(mat):
     )
 
 
-def material_to_paper(mat, warnings):
-    """A Blender material (or None: Blender's default surface) -> a contract material dict."""
+def material_to_paper(mat, warnings, image_table=None):
+    """A Blender material (or None: Blender's default surface) -> a contract material dict.
+    With ``image_table`` (images.ImageTable), an Image Texture feeding the Base Color (or a
+    Diffuse BSDF's Color) becomes the entry's ``base_color_texture``."""
     if mat is None:
         entry = principled_to_paper((0.8, 0.8, 0.8), specular_is_ior_level=False)
         entry["name"] = DEFAULT_MATERIAL_NAME
         return entry
-    node = _principled_node(mat)
-    inputs = _principled_inputs(node, mat, warnings) if node is not None else _viewport_inputs(mat)
+    node = _diffuse_node(mat) or _principled_node(mat)
+    texture = None
+    if node is not None and image_table is not None:
+        texture = image_table.texture(node, mat.name)
+    if node is not None:
+        _linked_inputs_warning(node, mat, texture is not None, warnings)
+    if node is not None and node.bl_idname == "ShaderNodeBsdfPrincipled":
+        inputs = _principled_inputs(node, mat, warnings, texture is not None)
+    else:
+        inputs = _viewport_inputs(mat)
+        if texture is not None:  # a textured Diffuse BSDF: white, times the texture
+            inputs = ((1.0, 1.0, 1.0), *inputs[1:])
     entry = principled_to_paper(*inputs)
+    if texture is not None:
+        entry["base_color_texture"] = texture
     settings = getattr(mat, "raytree", None)
     if settings is not None and settings.use_override:
         entry.update(
@@ -143,6 +176,8 @@ def _bsdf_closures(node, weight, acc, warnings, mat_name):
     """Adds weight x one BSDF node's closures into acc (albedo, mirror, glass, transparent)."""
     kind = node.bl_idname
     color = np.array(_value(node, "Color", "Base Color", default=(0.8, 0.8, 0.8, 1))[:3])
+    if images.textured(node):  # the texture's texel multiplies the albedo (images.py)
+        color = np.ones(3)
     if kind == "ShaderNodeBsdfDiffuse":
         acc["albedo"] += weight * color
     elif kind in ("ShaderNodeBsdfGlossy", "ShaderNodeBsdfAnisotropic"):
@@ -215,13 +250,14 @@ class MaterialTable:
     def __init__(self, warnings):
         self.warnings = warnings
         self.entries, self.sources, self._index = [], [], {}
+        self.images = images.ImageTable(warnings)
 
     def index(self, mat):
         """The entry index of ``mat`` (None: the default surface), added on first sight."""
         key = mat.name_full if mat is not None else None
         if key not in self._index:
             self._index[key] = len(self.entries)
-            self.entries.append(material_to_paper(mat, self.warnings))
+            self.entries.append(material_to_paper(mat, self.warnings, self.images))
             self.sources.append(mat)
         return self._index[key]
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..mapping import ExportError, face_lists, matrix4, to_world
+from . import images
 from . import normals as corner
 from .libraries import quoted
 
@@ -17,10 +18,10 @@ from .libraries import quoted
 GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "FONT", "META"}
 
 
-def _mesh_arrays(obj):
+def _mesh_arrays(obj, uv_map=None):
     """(vertices float64 (n, 3) in object space, corner vertex indices, starts, totals,
-    material index per face, corner normals of smooth faces) of an evaluated object, via
-    to_mesh() and foreach_get."""
+    material index per face, (corner normals of smooth faces, corner UVs of the map ``uv_map``
+    when it is not None)) of an evaluated object, via to_mesh() and foreach_get."""
     mesh = obj.to_mesh()
     try:
         if mesh is None:
@@ -37,7 +38,8 @@ def _mesh_arrays(obj):
         mesh.polygons.foreach_get("loop_total", totals)
         mesh.polygons.foreach_get("material_index", mats)
         normals = corner.corner_normals(mesh)
-        return co.reshape(-1, 3).astype(np.float64), corners, starts, totals, mats, normals
+        uvs = None if uv_map is None else images.corner_uvs(mesh, uv_map)
+        return co.reshape(-1, 3).astype(np.float64), corners, starts, totals, mats, (normals, uvs)
     finally:
         obj.to_mesh_clear()
 
@@ -71,13 +73,16 @@ def _visible(instance):
 
 
 def _object_mesh(obj, materials):
-    """(object-space vertices, faces, contract material per face) of an evaluated object, or
-    None when it has no face."""
-    arrays = _mesh_arrays(obj)
+    """(object-space vertices, faces, contract material per face, (corner normals, corner
+    UVs)) of an evaluated object, or None when it has no face. UVs are read only where a
+    material of the object has a texture (its UV map: the first textured material's)."""
+    table = materials.slot_table(obj)
+    maps = [materials.entries[i].get("base_color_texture", {}).get("uv_map") for i in table]
+    maps = [m for m in maps if m is not None]
+    arrays = _mesh_arrays(obj, maps[0] if maps else None)
     if arrays is None or len(arrays[2]) == 0:
         return None
     co, corners, starts, totals, mats, normals = arrays
-    table = materials.slot_table(obj)
     per_face = table[np.clip(mats, 0, len(table) - 1)]
     return co, face_lists(corners, starts, totals), per_face, normals
 
@@ -133,6 +138,7 @@ class MeshReader:
                 "vertices": world.tolist(),
                 "faces": faces,
                 "material": int(per_face[0]) if uniform else per_face.tolist(),
-                **corner.mesh_keys(normals, matrix),
+                **corner.mesh_keys(normals[0], matrix),
+                **({} if normals[1] is None else {"corner_uvs": normals[1].tolist()}),
             }
         )

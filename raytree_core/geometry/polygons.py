@@ -58,6 +58,7 @@ class Polygons:
     extent: float  # diagonal of the bounding box of all vertices
     n_split: int = 0  # faces split into triangles for leaving their plane
     smooth: np.ndarray | None = None  # (P,) shaded with interpolated corner normals (normals.py)
+    uvs: np.ndarray | None = None  # (sum(count), 2) corner UVs in `vertices` order (textures.py)
 
     def __len__(self) -> int:
         return len(self.count)
@@ -72,20 +73,22 @@ class Polygons:
 
     @classmethod
     def from_meshes(
-        cls, mesh_vertices, mesh_faces, mesh_materials, corner_normals=None, smooth=None
+        cls, mesh_vertices, mesh_faces, mesh_materials, corner_normals=None, smooth=None, uvs=None
     ) -> Polygons:
         """Flattens meshes into polygons; skips degenerate faces (counted, never drawn) and
         splits non-planar ones into triangles (counted in ``n_split``).
 
         ``corner_normals`` (one (corners, 3) unit array or None per mesh, corners in the faces'
         order) and ``smooth`` (one bool per face per mesh) give the shading normals of
-        geometry/normals.py; without them every polygon is flat.
+        geometry/normals.py; without them every polygon is flat. ``uvs`` (one (corners, 2) array
+        or None per mesh) follow the corners as the normals do, through the split too.
         """
         count, flat, material = _flatten(mesh_vertices, mesh_faces, mesh_materials)
         all_v = np.concatenate(mesh_vertices) if mesh_vertices else np.zeros((0, 3))
         verts = all_v.reshape(-1, 3)[flat] if len(flat) else np.zeros((0, 3))
         face_id = np.arange(len(count), dtype=np.int64)
         normals, smooth_face = _corner_data(corner_normals, smooth, mesh_faces, count)
+        normals, n_cols = _with_uvs(normals, uvs, mesh_faces)
         keep, normal, centroid = _planes(verts, count)
         degenerate = np.nonzero(~keep)[0]
         # Keep only the good faces; their face ids stay those of the input.
@@ -95,15 +98,11 @@ class Polygons:
         bent = _non_planar(verts, count, normal, centroid)
         n_split = int(np.count_nonzero(bent))
         if n_split:
-            corner, count, source = _split(verts, count, normal, bent)
-            verts = verts[corner]
-            normals = None if normals is None else normals[corner]
-            material, face_id = material[source], face_id[source]
-            keep, normal, centroid = _planes(verts, count)
-            # A sliver triangle of zero area covers nothing: dropped without a word.
-            per_polygon = (material, face_id, normal, centroid)
-            count, verts, normals, per_polygon = _select(keep, count, verts, normals, per_polygon)
+            count, verts, normals, per_polygon = _split_bent(
+                count, verts, normals, per_polygon, bent
+            )
             material, face_id, normal, centroid = per_polygon
+        normals, uvs = _without_uvs(normals, n_cols)
         offsets = np.concatenate([[0], np.cumsum(count)]).astype(np.int64)
         radius, magnitude = _spheres(verts, count, offsets, centroid)
         extent = float(np.linalg.norm(verts.max(axis=0) - verts.min(axis=0))) if len(verts) else 0.0
@@ -128,6 +127,7 @@ class Polygons:
             extent=extent,
             n_split=n_split,
             smooth=None if smooth_face is None else smooth_face[face_id],
+            uvs=uvs,
         )
 
 
@@ -163,6 +163,43 @@ def _corner_data(corner_normals, smooth, mesh_faces, count):
     if flags is None or len(normals) != int(count.sum()):
         raise ValueError("corner normals and smooth flags must cover every face's corners")
     return normals, flags
+
+
+def _split_bent(count, verts, normals, per_polygon, bent):
+    """The polygons with the ``bent`` ones split into triangles (``_split``): their counts,
+    vertices, corner data and (material, face id, normal, centroid), as ``_select`` returns."""
+    material, face_id, normal, _ = per_polygon
+    corner, count, source = _split(verts, count, normal, bent)
+    verts = verts[corner]
+    normals = None if normals is None else normals[corner]
+    keep, normal, centroid = _planes(verts, count)
+    # A sliver triangle of zero area covers nothing: dropped without a word.
+    per_polygon = (material[source], face_id[source], normal, centroid)
+    return _select(keep, count, verts, normals, per_polygon)
+
+
+def _with_uvs(normals, corner_uvs, mesh_faces):
+    """The corners' UVs ride along with the normals, as two more columns, so that whatever
+    selects or splits corners keeps them together. Returns (the corner normals with the UVs,
+    the normals' column count: 3, or 0 without normals); the normals alone when no mesh has
+    UVs (zeros for a mesh without them: its UVs are (0, 0), as Blender reads a missing map)."""
+    n_cols = 0 if normals is None else 3
+    if corner_uvs is None or all(u is None for u in corner_uvs):
+        return normals, n_cols
+    uvs = np.concatenate(
+        [
+            np.zeros((sum(map(len, faces)), 2)) if u is None else np.asarray(u, np.float64)
+            for u, faces in zip(corner_uvs, mesh_faces, strict=True)
+        ]
+    ).reshape(-1, 2)
+    return (uvs if normals is None else np.hstack([normals, uvs])), n_cols
+
+
+def _without_uvs(corners, n_cols):
+    """_with_uvs undone: (corner normals or None, corner UVs or None)."""
+    if corners is None or corners.shape[1] == n_cols:
+        return corners, None
+    return (corners[:, :n_cols] if n_cols else None), corners[:, n_cols:]
 
 
 def _select(keep, count, verts, normals, per_polygon):

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SceneError, shown
+from ..shading import textures as image_textures
 from ..shading.lights import Light
 from .camera import Camera
 from .polygons import Polygons
@@ -106,6 +107,7 @@ class Scene:
     normals: str = "smooth"  # "flat": the plane's normal even where corner normals are given
     source: str = "<dict>"
     warnings: list[str] = field(default_factory=list)
+    textures: image_textures.Textures | None = None  # images and base-colour textures
 
     @property
     def smooth(self) -> bool:
@@ -623,8 +625,8 @@ def _build(data: Any, name: str) -> Scene:
     normals = _choice(data, "normals", NORMAL_RULES, "rule")
     if normals == "flat":  # the paper's look: each polygon's own plane normal
         corner_normals = None
-    polygons = Polygons.from_meshes(verts, faces, mats, corner_normals, smooth)
-    warnings = []
+    textures, uvs, warnings = image_textures.parse(data, faces, mats, name)
+    polygons = Polygons.from_meshes(verts, faces, mats, corner_normals, smooth, uvs)
     if polygons.n_degenerate:
         warnings.append(
             f"{polygons.n_degenerate} degenerate face(s) skipped (fewer than 3 distinct "
@@ -647,4 +649,5 @@ def _build(data: Any, name: str) -> Scene:
         normals=normals,
         source=name,
         warnings=warnings,
+        textures=textures,
     )

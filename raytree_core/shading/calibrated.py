@@ -52,6 +52,7 @@ import numpy as np
 from .lights import toward_lights
 from .model import Branches
 from .paper import light_through
+from .textures import base_color
 
 FOUR_PI = 4.0 * np.pi
 
@@ -101,7 +102,7 @@ def local_radiance(scene, hits, stats, search, monitor=None):
     ``monitor`` is ticked once per light (as in paper.local_colour)."""
     m = scene.materials
     mat = hits.material
-    albedo = m.albedo[mat]
+    albedo = base_color(scene, hits, m.albedo)  # m.albedo[mat], times its texture's texel
     C = albedo * scene.ambient
     lit_bits = np.zeros(len(mat), dtype=np.int64)
     shadow_t = m.transparent[scene.polygons.material]

@@ -38,6 +38,7 @@ import numpy as np
 from ..geometry.rays import Rays
 from .lights import toward_lights
 from .model import Branches
+from .textures import base_color
 
 # What one child adds is saturated here: with a tiny min_distance, a deep tree of nearly
 # touching mirrors multiplies the colour by ks / D at every level and would overflow float64
@@ -81,7 +82,7 @@ def local_colour(scene, hits, stats, search, monitor=None):
     """
     m = scene.materials
     mat = hits.material
-    color = m.color[mat]
+    color = base_color(scene, hits, m.color)  # m.color[mat], times its texture's texel
     ka, kd, ks, shin = m.ka[mat], m.kd[mat], m.ks[mat], m.shininess[mat]
     C = ka[:, None] * scene.ambient * color
     lit_bits = np.zeros(len(mat), dtype=np.int64)

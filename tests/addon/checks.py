@@ -1336,4 +1336,112 @@ def check_comparison_process_cancels_again_and_again():
 
 
 # Every check_ function of this module, by name (the lanes run them one by one).
+
+
+# ---------------------------------------------------------------- image textures
+
+# The 2 x 2 texels of the test image, row 0 at the bottom (Blender's order), as 8-bit values.
+TEXELS = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 128, 0]]], dtype=np.float64)
+
+
+def _texel_image(name="texels"):
+    """A generated 2 x 2 byte image (sRGB) holding TEXELS, and its texels read back."""
+    img = bpy.data.images.new(name, 2, 2, alpha=False)
+    rgba = np.concatenate([TEXELS / 255, np.ones((2, 2, 1))], axis=2).astype(np.float32)
+    img.pixels.foreach_set(rgba.ravel())
+    back = np.empty(16, dtype=np.float32)
+    img.pixels.foreach_get(back)
+    return img, back.reshape(2, 2, 4)[:, :, :3]
+
+
+def _textured_plane(img, bsdf="ShaderNodeBsdfPrincipled"):
+    """A 2 x 2 plane at z = 0 with UV (0, 0) at (-1, -1), its material's colour from ``img``
+    (Closest), seen from above by a camera whose view it fills."""
+    mat = bpy.data.materials.new("textured")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    shader = nodes.new(bsdf) if bsdf != "ShaderNodeBsdfPrincipled" else None
+    if shader is None:
+        shader = next(n for n in nodes if n.bl_idname == bsdf)
+    links.new(shader.outputs[0], out.inputs["Surface"])
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = img, "Closest"
+    links.new(tex.outputs["Color"], (shader.inputs.get("Base Color") or shader.inputs["Color"]))
+    obj = quad("plane", 2.0, (0, 0, 0), materials=[mat])
+    layer = obj.data.uv_layers.new(name="UVMap")
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float32).ravel()
+    (
+        layer.uv.foreach_set("vector", uv)
+        if hasattr(layer, "uv")
+        else layer.data.foreach_set("uv", uv)
+    )
+    add_camera(location=(0, 0, 3), target=(0, 0, 0))
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 20
+    scene.render.resolution_percentage = 100
+    scene.raytree.ambient = (0.5, 0.5, 0.5)
+    return obj, mat
+
+
+def _srgb_decode(c):
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c < 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _quarters_match_texels(image, texels):
+    """Pixel rows run top-down: the top-left quarter is u < 0.5, v > 0.5 (texel row 1)."""
+    h, w = image.shape[:2]
+    corners = [((0.25, 0.25), (1, 0)), ((0.25, 0.75), (1, 1)), ((0.75, 0.25), (0, 0))]
+    for (row, col), (tr, tc) in [*corners, ((0.75, 0.75), (0, 1))]:
+        got = image[int(row * h), int(col * w)]
+        want = 0.5 * _srgb_decode(texels[tr, tc])  # ambient 0.5 x ka 1 x the decoded texel
+        assert np.allclose(got, want, rtol=1e-5, atol=1e-6), (row, col, got, want)
+
+
+def check_image_texture_exports_texels_uvs_and_renders_them(tmp):
+    img, texels = _texel_image()
+    obj, mat = _textured_plane(img)
+    before = (len(bpy.data.images), img.packed_file is None, img.filepath)
+    warnings = []
+    data = exported(warnings)
+    (entry,) = data["images"]
+    assert entry["colorspace"] == "sRGB" and entry["name"] == img.name
+    assert np.array_equal(np.asarray(entry["pixels"])[:, :, :3], texels)
+    texture = data["materials"][0]["base_color_texture"]
+    assert texture["image"] == img.name and texture["interpolation"] == "Closest"
+    assert texture["extension"] == "REPEAT"
+    assert data["materials"][0]["color"] == [1.0, 1.0, 1.0]
+    assert not any("Base Color" in w for w in warnings), warnings
+    assert len(data["meshes"][0]["corner_uvs"]) == 4
+    _quarters_match_texels(core.render(core.load_scene(data), "A").image, texels)
+    # Written as a file: the texels go to a .npy beside the JSON, and render the same.
+    path = os.path.join(tmp, "plane.json")
+    bpy.ops.raytree.export_scene(filepath=path)
+    with open(path, encoding="utf-8") as fh:
+        written = json.load(fh)
+    assert os.path.exists(os.path.join(tmp, written["images"][0]["file"]))
+    _quarters_match_texels(core.render(core.load_scene(path), "A").image, texels)
+    # The calibrated model: albedo of a white base colour, times the texel.
+    calibrated = export.export_scene(bpy.context.evaluated_depsgraph_get(), [], "calibrated")
+    assert calibrated["materials"][0]["albedo"] == [1.0, 1.0, 1.0]
+    assert (len(bpy.data.images), img.packed_file is None, img.filepath) == before
+
+
+def check_diffuse_bsdf_texture_and_other_links_warn_once():
+    img, texels = _texel_image()
+    obj, mat = _textured_plane(img, "ShaderNodeBsdfDiffuse")
+    nodes = mat.node_tree.nodes
+    diffuse = next(n for n in nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    noise = nodes.new("ShaderNodeTexNoise")
+    mat.node_tree.links.new(noise.outputs["Fac"], diffuse.inputs["Roughness"])
+    warnings = []
+    data = exported(warnings)
+    assert data["materials"][0]["base_color_texture"]["image"] == img.name
+    linked = [w for w in warnings if noise.name in w]
+    assert len(linked) == 1 and "Roughness" in linked[0] and diffuse.name in linked[0], warnings
+    _quarters_match_texels(core.render(core.load_scene(data), "A").image, texels)
+
+
 CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}
