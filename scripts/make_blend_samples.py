@@ -13,6 +13,9 @@ Samples:
   area_lamp       boxes on a floor under an area lamp (a flap)
   ngons_subsurf   n-gon prisms, and a cube and a hexagonal prism under a subdivision modifier
   instances       linked duplicates, an array modifier and a collection instance
+  textured_floor  a checker-textured floor (Image Texture, Closest, REPEAT) and wall (Diffuse
+                  BSDF, Linear, EXTEND), a box, a point and a spot lamp; the checker is made
+                  here with numpy and packed into the .blend
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ import os
 import sys
 
 import bpy
+import numpy as np
 from mathutils import Vector
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -220,7 +224,64 @@ def instances():
     aim(spot, (2.5, -0.5, 0.0))
 
 
-SAMPLES = {f.__name__: f for f in (room_mirror, area_lamp, ngons_subsurf, instances)}
+def checker_image(name, size=16, colours=((0.8, 0.35, 0.2), (0.9, 0.85, 0.7))):
+    """A size x size checker of two sRGB colours, packed into the .blend (it has no file)."""
+    img = bpy.data.images.new(name, size, size, alpha=False)
+    ij = np.add.outer(np.arange(size), np.arange(size)) % 2
+    rgb = np.array(colours)[ij]
+    rgba = np.concatenate([rgb, np.ones((size, size, 1))], axis=2).astype(np.float32)
+    img.pixels.foreach_set(rgba.ravel())
+    img.pack()
+    return img
+
+
+def textured(name, img, bsdf, interpolation, extension):
+    """A material whose BSDF (Principled or Diffuse) takes its colour from ``img``."""
+    mat = material(name, (0.8, 0.8, 0.8))
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    shader = next(n for n in nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+    if bsdf == "DIFFUSE":
+        nodes.remove(shader)
+        shader = nodes.new("ShaderNodeBsdfDiffuse")
+        out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+        links.new(shader.outputs[0], out.inputs["Surface"])
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation, tex.extension = img, interpolation, extension
+    links.new(tex.outputs["Color"], shader.inputs.get("Base Color") or shader.inputs["Color"])
+    return mat
+
+
+def set_uvs(obj, uvs):
+    layer = obj.data.uv_layers.new(name="UVMap")
+    flat = np.array(uvs, dtype=np.float32).ravel()
+    if hasattr(layer, "uv"):  # Blender 3.5+
+        layer.uv.foreach_set("vector", flat)
+    else:
+        layer.data.foreach_set("uv", flat)
+
+
+def textured_floor():
+    start("textured_floor")
+    checker = checker_image("checker")
+    floor = textured("checker floor", checker, "PRINCIPLED", "Closest", "REPEAT")
+    wall = textured("checker wall", checker, "DIFFUSE", "Linear", "EXTEND")
+    red = material("red box", (0.8, 0.12, 0.1))
+    # The floor repeats the checker 3 times each way; the wall shows it once, stretched.
+    set_uvs(plane("floor", (8, 8), (0, 0, 0), mats=[floor]), [(0, 0), (3, 0), (3, 3), (0, 3)])
+    back = plane("back wall", (8, 4), (0, 3, 2), rotation=(math.pi / 2, 0, 0), mats=[wall])
+    set_uvs(back, [(0, 0), (1, 0), (1, 1), (0, 1)])
+    box("box", (1, 1, 1), (0.6, 0.4, 0.5), mats=[red], rotation=(0, 0, 0.4))
+    camera((0.5, -6.5, 2.6), (0, 0.5, 0.8))
+    lamp("POINT", "Lamp", (1.5, -2.5, 3.8), energy=900.0)
+    spot = lamp(
+        "SPOT", "Spot", (-1.5, -1.0, 3.8), energy=600.0, spot_size=math.radians(55), spot_blend=0.2
+    )
+    aim(spot, (-0.5, 0.8, 0.0))
+
+
+SAMPLES = {
+    f.__name__: f for f in (room_mirror, area_lamp, ngons_subsurf, instances, textured_floor)
+}
 
 
 def fail(message):

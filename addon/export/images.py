@@ -23,6 +23,9 @@ MAX_REROUTES = 16
 # Blender colour spaces read as the core's ones; another name is read as sRGB, with a warning.
 NON_COLOR = {"Non-Color", "Raw", "Generic Data"}
 TEXEL_LIMIT = 1e3  # the core's range of texels (shading/textures.py)
+# Images up to this many texels are written inside an exported JSON file (a 64 x 64 RGBA image
+# is some 100 KB of text); larger ones go to a .npy file beside it (with_files).
+INLINE_TEXELS = 64 * 64
 
 
 def image_node(socket, depth=0):
@@ -162,21 +165,22 @@ def _file_stem(text: str) -> str:
 
 
 def with_files(data: dict, json_path: str, write_array) -> dict:
-    """A copy of the exported scene ``data`` whose images are ``.npy`` files beside
-    ``json_path`` (written by ``write_array``, atomically) instead of arrays in memory."""
+    """A copy of the exported scene ``data`` fit for a JSON file at ``json_path``: a small
+    image (up to INLINE_TEXELS texels) inline as nested lists, a larger one a ``.npy`` file
+    beside it, written by ``write_array`` (atomically, as every file the add-on writes)."""
     images = data.get("images")
     if not images:
         return data
     folder = os.path.dirname(os.path.abspath(json_path))
     stem = os.path.splitext(os.path.basename(json_path))[0]
-    out, used = [], set()
+    out = []
     for i, entry in enumerate(images):
-        name = f"{stem}.{_file_stem(entry['name'])}.npy"
-        if name in used:
-            name = f"{stem}.{i}.{_file_stem(entry['name'])}.npy"
-        used.add(name)
-        write_array(os.path.join(folder, name), np.ascontiguousarray(entry["pixels"]))
+        pixels = np.asarray(entry["pixels"], dtype=np.float32)
         copy = {k: v for k, v in entry.items() if k != "pixels"}
-        copy["file"] = name
+        if pixels.shape[0] * pixels.shape[1] <= INLINE_TEXELS:
+            copy["pixels"] = pixels.tolist()
+        else:
+            copy["file"] = f"{stem}.{i}.{_file_stem(entry['name'])}.npy"
+            write_array(os.path.join(folder, copy["file"]), np.ascontiguousarray(pixels))
         out.append(copy)
     return {**data, "images": out}

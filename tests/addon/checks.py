@@ -21,6 +21,7 @@ from mathutils import Vector
 
 from addon import engine, export, rendering
 from addon.core import core
+from addon.export import images
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 if os.path.join(REPO, "tests") not in sys.path:
@@ -788,7 +789,7 @@ def check_register_unregister_register():
     assert engine.LAST.get("status") == "ok"
 
 
-BLEND_SAMPLES = ("room_mirror", "area_lamp", "ngons_subsurf", "instances")
+BLEND_SAMPLES = ("room_mirror", "area_lamp", "ngons_subsurf", "instances", "textured_floor")
 
 
 def check_blend_samples_open_and_match_their_json():
@@ -799,8 +800,9 @@ def check_blend_samples_open_and_match_their_json():
         raise Skip("no blend_samples yet (scripts/make_blend_samples.py)")
     for name in names:
         bpy.ops.wm.open_mainfile(filepath=os.path.join(folder, name + ".blend"))
-        data = exported()
-        with open(os.path.join(folder, name + ".json"), encoding="utf-8") as fh:
+        path = os.path.join(folder, name + ".json")
+        data = images.with_files(exported(), path, None)  # (small images are written inline)
+        with open(path, encoding="utf-8") as fh:
             saved = json.load(fh)
         assert _close(data, saved), f"{name}: this Blender exports differently from the JSON"
         core.load_scene(saved)
@@ -1416,13 +1418,21 @@ def check_image_texture_exports_texels_uvs_and_renders_them(tmp):
     assert not any("Base Color" in w for w in warnings), warnings
     assert len(data["meshes"][0]["corner_uvs"]) == 4
     _quarters_match_texels(core.render(core.load_scene(data), "A").image, texels)
-    # Written as a file: the texels go to a .npy beside the JSON, and render the same.
-    path = os.path.join(tmp, "plane.json")
-    bpy.ops.raytree.export_scene(filepath=path)
-    with open(path, encoding="utf-8") as fh:
-        written = json.load(fh)
-    assert os.path.exists(os.path.join(tmp, written["images"][0]["file"]))
-    _quarters_match_texels(core.render(core.load_scene(path), "A").image, texels)
+    # Written as a file: a small image inline, a larger one in a .npy beside the JSON (here
+    # forced); both render the texels.
+    for inline in (images.INLINE_TEXELS, 0):
+        path = os.path.join(tmp, f"plane{inline}.json")
+        images.INLINE_TEXELS, saved = inline, images.INLINE_TEXELS
+        try:
+            bpy.ops.raytree.export_scene(filepath=path)
+        finally:
+            images.INLINE_TEXELS = saved
+        with open(path, encoding="utf-8") as fh:
+            written = json.load(fh)["images"][0]
+        assert ("pixels" in written) == bool(inline), written.keys()
+        if not inline:
+            assert os.path.exists(os.path.join(tmp, written["file"]))
+        _quarters_match_texels(core.render(core.load_scene(path), "A").image, texels)
     # The calibrated model: albedo of a white base colour, times the texel.
     calibrated = export.export_scene(bpy.context.evaluated_depsgraph_get(), [], "calibrated")
     assert calibrated["materials"][0]["albedo"] == [1.0, 1.0, 1.0]
