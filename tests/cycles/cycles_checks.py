@@ -217,6 +217,65 @@ def check_user_render_settings_are_restored():
     assert [r["samples"] for r in results["cycles"]] == [1, 2]
 
 
+# Texels (8-bit sRGB, row 0 at the bottom) of the textured floor, a 4 x 4 pattern of 4 colours.
+TEXEL_COLOURS = np.array([[230, 60, 60], [60, 200, 80], [70, 90, 220], [220, 200, 60]], float)
+TEXEL_INDEX = np.array([[0, 1, 2, 3], [1, 2, 3, 0], [2, 3, 0, 1], [3, 0, 1, 2]])
+
+
+def _texture_floor(scene):
+    """The floor's Diffuse BSDF Color from a generated 4 x 4 image (Closest, REPEAT) whose
+    texels, through the floor's UVs u = x / 6 + 1/2, v = y / 4.5 + 1/2, are 12 x 9 pixels."""
+    img = bpy.data.images.new("texels", 4, 4, alpha=False)
+    rgba = np.concatenate([TEXEL_COLOURS[TEXEL_INDEX] / 255, np.ones((4, 4, 1))], axis=2)
+    img.pixels.foreach_set(rgba.astype(np.float32).ravel())
+    floor = scene.objects["Floor"]
+    mat = floor.data.materials[0]
+    diffuse = next(n for n in mat.node_tree.nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    tex = mat.node_tree.nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = img, "Closest"
+    mat.node_tree.links.new(tex.outputs["Color"], diffuse.inputs["Color"])
+    corners = np.array([(-10, -10), (10, -10), (10, 10), (-10, 10)], dtype=np.float64)
+    uv = np.column_stack([corners[:, 0] / 6 + 0.5, corners[:, 1] / 4.5 + 0.5])
+    layer = floor.data.uv_layers.new(name="UVMap")
+    flat = uv.astype(np.float32).ravel()
+    (
+        layer.uv.foreach_set("vector", flat)
+        if hasattr(layer, "uv")
+        else layer.data.foreach_set("uv", flat)
+    )
+    back = np.empty(64, dtype=np.float32)
+    img.pixels.foreach_get(back)
+    return back.reshape(4, 4, 4)[:, :, :3]
+
+
+def check_textured_plane_under_a_point_lamp():
+    """Calibrated A against Cycles on texel interiors (pixel centres 2 pixels or more from a
+    texel's edge, where Cycles' pixel filter sees one texel): within 2% per pixel and channel,
+    and both within 2% of texel / pi * P / (4 pi) cos / r^2 (the texel decoded from sRGB)."""
+    lamp, power = (0.7, -0.4, 2.0), 300.0
+    scene = plane_scene("POINT", lamp, power)
+    texels = _texture_floor(scene)
+    cycles, raytree = render_both(scene)
+    decoded = np.where(texels < 0.04045, texels / 12.92, ((texels + 0.055) / 1.055) ** 2.4)
+    checked = 0
+    for r in range(H):
+        for c in range(W):
+            p = floor_point(r, c)
+            u, v = p[0] / 6 + 0.5, p[1] / 4.5 + 0.5
+            # distance to the nearest texel edge, in pixels (12 x 9 pixels per texel)
+            du = min((u * 4) % 1, 1 - (u * 4) % 1) * 12
+            dv = min((v * 4) % 1, 1 - (v * 4) % 1) * 9
+            if min(du, dv) < 2.0:
+                continue
+            texel = decoded[int(np.floor(v * 4)) % 4, int(np.floor(u * 4)) % 4]
+            expect = texel * lambert(p, lamp, power) / ALBEDO
+            got_c, got_r = cycles[r, c], raytree[r, c]
+            assert np.allclose(got_c, expect, rtol=0.02), (r, c, got_c, expect, "Cycles")
+            assert np.allclose(got_r, got_c, rtol=0.02), (r, c, got_r, got_c, "RayTree")
+            checked += 1
+    assert checked > 200, checked
+
+
 CHECKS = {
     name: fn for name, fn in sorted(globals().items()) if name.startswith("check_") and callable(fn)
 }

@@ -10,6 +10,7 @@ NAMES = [
     "check_point_lamp_on_a_diffuse_plane",
     "check_spot_cone_edge_on_the_same_pixels",
     "check_user_render_settings_are_restored",
+    "check_textured_plane_under_a_point_lamp",
 ]
 
 
