@@ -152,9 +152,19 @@ def room_mirror():
     plane("sheet", (1.4, 1.6), (-1.1, -0.6, 0.8), rotation=(math.pi / 2, 0, 0.3), mats=[sheet])
     box("box", (1, 1, 1), (0.4, 0.8, 0.5), mats=[red], rotation=(0, 0, 0.4))
     camera((0.5, -6.5, 2.4), (0, 0.5, 1.0))
-    lamp("POINT", "Lamp", (1.5, -2.5, 3.8), energy=800.0)
+    room_lamps(800.0, 700.0)
+
+
+def room_lamps(point_power, spot_power):
+    """The room's point lamp and spot (aimed at the floor left of the box)."""
+    lamp("POINT", "Lamp", (1.5, -2.5, 3.8), energy=point_power)
     spot = lamp(
-        "SPOT", "Spot", (-1.5, -1.0, 3.8), energy=700.0, spot_size=math.radians(55), spot_blend=0.2
+        "SPOT",
+        "Spot",
+        (-1.5, -1.0, 3.8),
+        energy=spot_power,
+        spot_size=math.radians(55),
+        spot_blend=0.2,
     )
     aim(spot, (-0.5, 0.8, 0.0))
 
@@ -224,7 +234,7 @@ def instances():
     aim(spot, (2.5, -0.5, 0.0))
 
 
-def checker_image(name, size=16, colours=((0.8, 0.35, 0.2), (0.9, 0.85, 0.7))):
+def checker_image(name, size=8, colours=((0.8, 0.35, 0.2), (0.9, 0.85, 0.7))):
     """A size x size checker of two sRGB colours, packed into the .blend (it has no file)."""
     img = bpy.data.images.new(name, size, size, alpha=False)
     ij = np.add.outer(np.arange(size), np.arange(size)) % 2
@@ -272,11 +282,7 @@ def textured_floor():
     set_uvs(back, [(0, 0), (1, 0), (1, 1), (0, 1)])
     box("box", (1, 1, 1), (0.6, 0.4, 0.5), mats=[red], rotation=(0, 0, 0.4))
     camera((0.5, -6.5, 2.6), (0, 0.5, 0.8))
-    lamp("POINT", "Lamp", (1.5, -2.5, 3.8), energy=900.0)
-    spot = lamp(
-        "SPOT", "Spot", (-1.5, -1.0, 3.8), energy=600.0, spot_size=math.radians(55), spot_blend=0.2
-    )
-    aim(spot, (-0.5, 0.8, 0.0))
+    room_lamps(900.0, 600.0)
 
 
 SAMPLES = {
