@@ -222,11 +222,15 @@ def _read_npy(path, source: str, where: str) -> np.ndarray:
     try:
         if not stat.S_ISREG(os.stat(full).st_mode):  # a FIFO would block, a folder fails
             raise SceneError(where, f"{shown(path)} is not a regular file")
-        return np.load(full, allow_pickle=False)
+        array = np.load(full, allow_pickle=False)
     except OSError as exc:
         raise SceneError(where, f"cannot read {shown(path)} ({exc.strerror})") from None
     except (ValueError, EOFError):
         raise SceneError(where, f"{shown(path)} is not a .npy array file") from None
+    if not isinstance(array, np.ndarray):  # a .npz archive holds several arrays
+        array.close()
+        raise SceneError(where, f"{shown(path)} is not a .npy array file (one array)")
+    return array
 
 
 def _rgb(a: np.ndarray, where: str) -> np.ndarray:

@@ -8,6 +8,8 @@ split non-planar quad reproduce a linear UV map exactly; a textured plane render
 in both shading models; bad keys are one-line SceneErrors.
 """
 
+import json
+
 import numpy as np
 import pytest
 from scenekit import material, scene
@@ -159,12 +161,34 @@ def test_11_an_image_file_beside_the_scene_is_read(tmp_path):
     np.save(tmp_path / "checker.npy", (texels * 255).round().astype(np.uint8))
     s["images"] = [{"name": "checker", "file": "checker.npy"}]  # sRGB by default
     path = tmp_path / "scene.json"
-    import json
-
     path.write_text(json.dumps(s))
     image = render(load_scene(path), "A").image
     expected = 0.5 * srgb_to_linear((texels[0, 0] * 255).round() / 255)
     assert image[14, 5] == pytest.approx(expected, rel=1e-5)
+
+
+@pytest.mark.parametrize(
+    "write",
+    [
+        lambda path: np.savez(path, a=np.zeros((2, 2))),
+        lambda path: path.write_text("not an array"),
+        lambda path: np.save(path, np.array([{"a": 1}], dtype=object), allow_pickle=True),
+        lambda path: np.save(path, np.zeros((2, 2, 5))),
+        lambda path: np.save(path, np.full((2, 2, 3), np.nan)),
+        lambda path: np.save(path, np.zeros((2, 2, 3), dtype=bool)),
+        lambda path: path.mkdir(),
+    ],
+)
+def test_11b_a_bad_image_file_is_a_one_line_scene_error(tmp_path, write):
+    s, _ = textured_plane("paper")
+    write(tmp_path / "image.npy")
+    s["images"] = [{"name": "checker", "file": "image.npy"}]
+    path = tmp_path / "scene.json"
+    path.write_text(json.dumps(s))
+    with pytest.raises(SceneError) as caught:
+        load_scene(path)
+    line = str(caught.value)
+    assert "images[0]" in line and "\n" not in line
 
 
 def test_12_scenes_without_textures_carry_none():
