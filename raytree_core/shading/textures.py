@@ -9,8 +9,9 @@ kernel/svm/image.h), for the Base Color of a Principled BSDF or the Color of a D
 * Texel centres: texel (i, j) covers u in [i / W, (i + 1) / W) and v in [j / H, (j + 1) / H);
   row 0 is the image's bottom (v = 0), as in Blender's ``Image.pixels``.
 * ``Closest``: the texel holding (u W, v H). ``Linear``: bilinear between the four texels
-  around (u W - 1/2, v H - 1/2). ``Cubic`` and ``Smart`` are read as ``Linear`` (Cycles' cubic
-  B-spline blurs more; the difference is within a texel's size, docs/scene-format.md).
+  around (u W - 1/2, v H - 1/2). ``Cubic``: the uniform cubic B-spline over the 4 x 4 texels
+  around that point (Cycles' ``interp_cubic``); ``Smart`` is Cubic too, as in Cycles' CPU
+  kernel (only Blender's viewport and EEVEE tell them apart).
 * Extension: ``REPEAT`` wraps the texel index periodically, ``EXTEND`` clamps it to the edge,
   ``MIRROR`` reflects it (Cycles' ``wrap_mirror``: ... 1 0 | 0 1 ... W-1 | W-1 ...), ``CLIP`` reads
   texels outside the image as black (so Linear fades to black over the last half texel).
@@ -295,18 +296,30 @@ def sample(texture: Texture, uv: np.ndarray) -> np.ndarray:
     x, y = uv[:, 0] * w, uv[:, 1] * h
     if texture.interpolation == "Closest":
         c = _fetch(image.pixels, np.floor(x), np.floor(y), texture.extension)
-    else:  # Linear; Cubic and Smart too (the module's docstring)
+    else:  # the taps around (x - 1/2, y - 1/2): 2 x 2 for Linear, 4 x 4 for Cubic and Smart
         fx, fy = np.floor(x - 0.5), np.floor(y - 0.5)
-        tx, ty = (x - 0.5 - fx)[:, None], (y - 0.5 - fy)[:, None]
+        tx, ty = x - 0.5 - fx, y - 0.5 - fy
+        if texture.interpolation == "Linear":
+            taps, wx, wy = (0, 1), [1 - tx, tx], [1 - ty, ty]
+        else:
+            taps, wx, wy = (-1, 0, 1, 2), _bspline(tx), _bspline(ty)
         c = np.zeros((len(uv), 3))
-        for dx, dy, weight in (
-            (0, 0, (1 - tx) * (1 - ty)),
-            (1, 0, tx * (1 - ty)),
-            (0, 1, (1 - tx) * ty),
-            (1, 1, tx * ty),
-        ):
-            c += weight * _fetch(image.pixels, fx + dx, fy + dy, texture.extension)
+        for j, dy in enumerate(taps):
+            for i, dx in enumerate(taps):
+                texel = _fetch(image.pixels, fx + dx, fy + dy, texture.extension)
+                c += (wx[i] * wy[j])[:, None] * texel
     return srgb_to_linear(c) if image.srgb else c
+
+
+def _bspline(t: np.ndarray) -> list[np.ndarray]:
+    """The uniform cubic B-spline's weights of the taps -1, 0, 1, 2 at fraction t (Cycles'
+    SET_CUBIC_SPLINE_WEIGHTS; they sum to 1 and reproduce linear ramps)."""
+    return [
+        (((-1 / 6) * t + 0.5) * t - 0.5) * t + 1 / 6,
+        ((0.5 * t - 1.0) * t) * t + 2 / 3,
+        ((-0.5 * t + 0.5) * t + 0.5) * t + 1 / 6,
+        (1 / 6) * t * t * t,
+    ]
 
 
 def _fetch(pixels: np.ndarray, ix: np.ndarray, iy: np.ndarray, extension: str) -> np.ndarray:

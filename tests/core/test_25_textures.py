@@ -68,11 +68,19 @@ def test_04_linear_at_the_edge_by_extension(extension, expected):
     assert lookup([(0.0, 0.75)], "Linear", extension)[0] == pytest.approx(expected)
 
 
-def test_05_cubic_and_smart_read_as_linear():
-    uv = [(0.3, 0.6), (0.8, 0.1)]
-    linear = lookup(uv, "Linear")
-    assert lookup(uv, "Cubic") == pytest.approx(linear)
-    assert lookup(uv, "Smart") == pytest.approx(linear)
+def test_05_cubic_is_the_b_spline_of_the_four_taps_around_and_smart_is_cubic():
+    # A 4 x 1 row 0 1 0 0 (REPEAT): at the centre of texel 1 the B-spline weights of the taps
+    # 0, 1, 2, 3 are 1/6, 2/3, 1/6, 0, so the value is 2/3 (Linear would give 1); halfway
+    # between texels 1 and 2 (t = 1/2) they are 1/48, 23/48, 23/48, 1/48: 23/48.
+    row = np.array([[[0.0] * 3, [1.0] * 3, [0.0] * 3, [0.0] * 3]], dtype=np.float32)
+    uv = [(1.5 / 4, 0.5), (2 / 4, 0.5)]
+    assert lookup(uv, "Cubic", "REPEAT", row) == pytest.approx([2 / 3, 23 / 48])
+    assert lookup(uv, "Smart", "REPEAT", row) == pytest.approx([2 / 3, 23 / 48])
+    # A linear ramp away from the edges is reproduced exactly (B-splines reproduce lines).
+    ramp = np.arange(8, dtype=np.float32)[None, :, None].repeat(3, axis=2)
+    u = np.array([0.3, 0.45, 0.6])
+    got = lookup(np.column_stack([u, np.full(3, 0.5)]), "Cubic", "EXTEND", ramp)
+    assert got == pytest.approx(u * 8 - 0.5)
 
 
 def test_06_srgb_decode_of_known_bytes():
