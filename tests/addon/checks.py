@@ -1405,7 +1405,8 @@ def _quarters_match_texels(image, texels):
 def check_image_texture_exports_texels_uvs_and_renders_them(tmp):
     img, texels = _texel_image()
     obj, mat = _textured_plane(img)
-    before = (len(bpy.data.images), img.packed_file is None, img.filepath)
+    _read_f12_pixels(tmp)  # the test's own F12 output settings (file path too), set before
+    before = (snapshot(), _image_state(img))
     warnings = []
     data = exported(warnings)
     (entry,) = data["images"]
@@ -1436,7 +1437,21 @@ def check_image_texture_exports_texels_uvs_and_renders_them(tmp):
     # The calibrated model: albedo of a white base colour, times the texel.
     calibrated = export.export_scene(bpy.context.evaluated_depsgraph_get(), [], "calibrated")
     assert calibrated["materials"][0]["albedo"] == [1.0, 1.0, 1.0]
-    assert (len(bpy.data.images), img.packed_file is None, img.filepath) == before
+    # F12 renders the texels (in memory), and nothing of the user's data changed.
+    f12 = _read_f12_pixels(tmp)[::-1, :, :3]  # Blender's rows run bottom-up
+    _quarters_match_texels(f12, texels)
+    after = (snapshot(), _image_state(img))
+    changed = sorted(
+        k for k in set(before[0]) | set(after[0]) if before[0].get(k) != after[0].get(k)
+    )
+    assert not changed, f"changed by RayTree: {changed[:5]}"
+    assert after[1] == before[1], [a == b for a, b in zip(after[1], before[1], strict=True)]
+
+
+def _image_state(img):
+    px = np.empty(len(img.pixels), dtype=np.float32)
+    img.pixels.foreach_get(px)
+    return img.packed_file is None, img.filepath, img.source, img.is_dirty, px.tobytes()
 
 
 def check_diffuse_bsdf_texture_and_other_links_warn_once():
