@@ -1454,8 +1454,15 @@ def _image_state(img):
     return img.packed_file is None, img.filepath, img.source, img.is_dirty, px.tobytes()
 
 
-def check_diffuse_bsdf_texture_and_other_links_warn_once():
-    img, texels = _texel_image()
+def check_diffuse_bsdf_texture_from_a_png_file_and_other_links_warn_once(tmp):
+    """A file image (a PNG written here, top row first as PNG stores it) feeds a Diffuse BSDF;
+    its texels are the file's bytes / 255, Blender's bottom row first."""
+    from addon.core import imageio
+
+    path = os.path.join(tmp, "texels.png")
+    imageio.write_bytes(path, imageio.png_bytes(TEXELS[::-1].astype(np.uint8)))
+    img = bpy.data.images.load(path)
+    texels = TEXELS / 255
     obj, mat = _textured_plane(img, "ShaderNodeBsdfDiffuse")
     nodes = mat.node_tree.nodes
     diffuse = next(n for n in nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
@@ -1464,6 +1471,8 @@ def check_diffuse_bsdf_texture_and_other_links_warn_once():
     warnings = []
     data = exported(warnings)
     assert data["materials"][0]["base_color_texture"]["image"] == img.name
+    exported_texels = np.asarray(data["images"][0]["pixels"], dtype=np.float64)[:, :, :3]
+    assert np.allclose(exported_texels, texels, atol=1e-7), exported_texels
     linked = [w for w in warnings if noise.name in w]
     assert len(linked) == 1 and "Roughness" in linked[0] and diffuse.name in linked[0], warnings
     _quarters_match_texels(core.render(core.load_scene(data), "A").image, texels)
