@@ -243,11 +243,12 @@ def _rgb(a: np.ndarray, where: str) -> np.ndarray:
         a = a[:, :, None]
     if a.shape[2] > 4 or max(a.shape[:2]) > IMAGE_SIDE_MAX:
         raise SceneError(where, f"shape {a.shape}: at most 4 channels, {IMAGE_SIDE_MAX} texels")
-    scale = float(np.iinfo(a.dtype).max) if a.dtype.kind == "u" else 1.0
-    values = a.astype(np.float64) / scale
-    _bounded(values.reshape(-1, values.shape[-1]), where + " texel", 0.0, TEXEL_LIMIT)
-    rgb = values[:, :, :3] if values.shape[2] >= 3 else values[:, :, :1].repeat(3, axis=2)
-    return rgb.astype(np.float32)
+    rgb = a[:, :, :3] if a.shape[2] >= 3 else a[:, :, :1].repeat(3, axis=2)
+    # float32, as Blender and Cycles hold texels: a large image is not copied at float64.
+    scale = np.float32(np.iinfo(a.dtype).max if a.dtype.kind == "u" else 1)
+    values = rgb.astype(np.float32) / scale
+    _bounded(values.reshape(-1, 3), where + " texel", 0.0, TEXEL_LIMIT)
+    return values
 
 
 # ---------------------------------------------------------------- at the hits
