@@ -1,10 +1,11 @@
 """Image Texture nodes -> the contract's ``images`` and ``materials[i].base_color_texture``.
 
 A texture is honoured where an Image Texture node's Color output feeds a Principled BSDF's
-Base Color or a Diffuse BSDF's Color, directly or through Reroute nodes (which pass their input
-unchanged); its Vector input is a UV map: a UV Map node's, else the mesh's active render UV
-map (what Blender uses for an unlinked Vector). The texels come from ``Image.pixels`` with
-``foreach_get``, which covers packed, file and generated images and every format Blender reads.
+Base Color or a Diffuse BSDF's Color, directly, through Reroute nodes (which pass their input
+unchanged) or through a Mix node multiplying it by a constant colour (image_node). Its Vector
+input is a UV map: a UV Map node's, else the mesh's active render UV map (what Blender uses
+for an unlinked Vector). The texels come from ``Image.pixels`` with ``foreach_get``, which
+covers packed, file and generated images and every format Blender reads.
 Reading ``pixels`` loads the image into memory; nothing is saved, packed or changed.
 
 ``Image.pixels`` of an 8-bit image are the stored (sRGB-encoded) values, not linearised: the
@@ -29,16 +30,42 @@ INLINE_TEXELS = 64 * 64
 
 
 def image_node(socket, depth=0):
-    """The Image Texture node whose Color output feeds ``socket`` (through Reroutes), or None."""
+    """(the Image Texture node whose Color output feeds ``socket``, the constant RGB that
+    multiplies its colour on the way), or (None, None). Followed: Reroutes, and a Mix node
+    (or 3.x MixRGB) that multiplies the texture by a constant colour, as glTF's importer writes
+    baseColorFactor: Multiply with factor f and constant C gives texel ((1 - f) + f C), still
+    the texel times a constant, which is what the core multiplies (shading/textures.py)."""
     if socket is None or not socket.is_linked or depth > MAX_REROUTES:
-        return None
+        return None, None
     link = socket.links[0]
     node = link.from_node
     if node.bl_idname == "NodeReroute":
         return image_node(node.inputs[0], depth + 1)
+    if node.bl_idname in ("ShaderNodeMix", "ShaderNodeMixRGB"):
+        return _multiplied(node, depth)
     if node.bl_idname != "ShaderNodeTexImage" or link.from_socket.name != "Color":
-        return None
-    return node if node.image is not None and not node.mute else None
+        return None, None
+    return (node, np.ones(3)) if node.image is not None and not node.mute else (None, None)
+
+
+def _multiplied(mix, depth):
+    """image_node through a Multiply mix whose first colour is the texture and whose factor and
+    second colour are constants (with factor 1 the two colours may be either way round)."""
+    rgba = getattr(mix, "data_type", "RGBA") == "RGBA"
+    sockets = [s for s in mix.inputs if s.enabled and s.type in ("RGBA", "VALUE")]
+    if mix.mute or not rgba or mix.blend_type != "MULTIPLY" or len(sockets) != 3:
+        return None, None
+    fac, first, second = sockets  # Fac / Factor, Color1 / A, Color2 / B
+    if fac.is_linked or first.is_linked == second.is_linked:
+        return None, None
+    f = float(np.clip(fac.default_value, 0.0, 1.0))
+    texture_side, constant = (first, second) if first.is_linked else (second, first)
+    if texture_side is second and f != 1.0:
+        return None, None  # A (1 - f + f texel) is not the texel times a constant
+    tex, scale = image_node(texture_side, depth + 1)
+    if tex is None:
+        return None, None
+    return tex, scale * ((1.0 - f) + f * np.array(constant.default_value[:3], dtype=np.float64))
 
 
 def colour_socket(node):
@@ -46,9 +73,10 @@ def colour_socket(node):
     return node.inputs.get("Base Color") or node.inputs.get("Color")
 
 
-def textured(node) -> bool:
-    """Whether a BSDF node's colour comes from an Image Texture (its constant is then white)."""
-    return image_node(colour_socket(node)) is not None
+def texture_scale(node):
+    """The constant RGB that multiplies the texel of a BSDF node's textured colour (the node's
+    constant colour in the core's terms), or None when its colour is not an image texture."""
+    return image_node(colour_socket(node))[1]
 
 
 def _uv_map(tex, mat_name, warnings):
@@ -92,7 +120,7 @@ class ImageTable:
     def texture(self, node, mat_name):
         """The contract's ``base_color_texture`` of a BSDF node, or None (no texture, or an
         image without pixels: a warning, and the constant colour stays)."""
-        tex = image_node(colour_socket(node))
+        tex, _ = image_node(colour_socket(node))
         if tex is None:
             return None
         name = self._add(tex.image)

@@ -61,16 +61,17 @@ def _value(node, *names, default=None):
     return _socket(node, *names, default=default)[0]
 
 
-def _principled_inputs(node, mat, warnings, white_base=False):
+def _principled_inputs(node, mat, warnings, base_scale=None):
     """principled_to_paper's arguments from a Principled BSDF node (3.x or 4+ sockets); with
-    ``white_base`` (an image texture gives the colour) the base colour is white."""
+    ``base_scale`` (an image texture gives the colour) the base colour is that constant, the
+    factor of the texel (white without a Multiply node, images.image_node)."""
     base, _ = _socket(node, "Base Color", default=(0.8, 0.8, 0.8, 1.0))
     if node.inputs.get("Specular IOR Level") is not None:
         specular, ior_level = _value(node, "Specular IOR Level"), True
     else:
         specular, ior_level = _value(node, "Specular", default=0.5), False
     return (
-        (1.0, 1.0, 1.0) if white_base else base,
+        base if base_scale is None else tuple(base_scale),
         _value(node, "Metallic", default=0.0),
         _value(node, "Roughness", default=0.5),
         _value(node, "Transmission Weight", "Transmission", default=0.0),
@@ -133,12 +134,13 @@ def material_to_paper(mat, warnings, image_table=None):
         texture = image_table.texture(node, mat.name)
     if node is not None:
         _linked_inputs_warning(node, mat, texture is not None, warnings)
+    scale = images.texture_scale(node) if texture is not None else None
     if node is not None and node.bl_idname == "ShaderNodeBsdfPrincipled":
-        inputs = _principled_inputs(node, mat, warnings, texture is not None)
+        inputs = _principled_inputs(node, mat, warnings, scale)
     else:
         inputs = _viewport_inputs(mat)
-        if texture is not None:  # a textured Diffuse BSDF: white, times the texture
-            inputs = ((1.0, 1.0, 1.0), *inputs[1:])
+        if scale is not None:  # a textured Diffuse BSDF: the texel's factor, times the texture
+            inputs = (tuple(scale), *inputs[1:])
     entry = principled_to_paper(*inputs)
     if texture is not None:
         entry["base_color_texture"] = texture
@@ -176,8 +178,8 @@ def _bsdf_closures(node, weight, acc, warnings, mat_name):
     """Adds weight x one BSDF node's closures into acc (albedo, mirror, glass, transparent)."""
     kind = node.bl_idname
     color = np.array(_value(node, "Color", "Base Color", default=(0.8, 0.8, 0.8, 1))[:3])
-    if images.textured(node):  # the texture's texel multiplies the albedo (images.py)
-        color = np.ones(3)
+    if images.texture_scale(node) is not None:  # times the texel (images.image_node)
+        color = images.texture_scale(node)
     if kind == "ShaderNodeBsdfDiffuse":
         acc["albedo"] += weight * color
     elif kind in ("ShaderNodeBsdfGlossy", "ShaderNodeBsdfAnisotropic"):

@@ -1454,6 +1454,40 @@ def _image_state(img):
     return img.packed_file is None, img.filepath, img.source, img.is_dirty, px.tobytes()
 
 
+def check_texture_times_a_constant_through_a_multiply_mix():
+    """glTF's baseColorFactor: Image Texture x constant C in a Multiply Mix node (the 3.4+ Mix
+    node and the older MixRGB): the exported colour is C and the render C x the texel."""
+    factor = (0.5, 1.0, 0.25, 1.0)
+    tried = []
+    for kind in ("ShaderNodeMix", "ShaderNodeMixRGB"):
+        reset()
+        img, texels = _texel_image()
+        obj, mat = _textured_plane(img)
+        tree = mat.node_tree
+        try:
+            mix = tree.nodes.new(kind)
+        except RuntimeError:  # a Blender without this node type
+            continue
+        if kind == "ShaderNodeMix":
+            mix.data_type = "RGBA"
+        mix.blend_type = "MULTIPLY"
+        sockets = [s for s in mix.inputs if s.enabled and s.type in ("RGBA", "VALUE")]
+        fac, first, second = sockets
+        fac.default_value, second.default_value = 1.0, factor
+        tex = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+        principled = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+        tree.links.new(tex.outputs["Color"], first)
+        out = next(s for s in mix.outputs if s.enabled and s.type == "RGBA")
+        tree.links.new(out, principled.inputs["Base Color"])
+        data = exported()
+        assert data["materials"][0]["base_color_texture"]["image"] == img.name, kind
+        assert np.allclose(data["materials"][0]["color"], factor[:3]), data["materials"][0]
+        image = core.render(core.load_scene(data), "A").image
+        _quarters_match_texels(image / np.array(factor[:3]), texels)
+        tried.append(kind)
+    assert len(tried) == 2, tried  # both node types exist in 3.4 and 5.0
+
+
 def check_diffuse_bsdf_texture_from_a_png_file_and_other_links_warn_once(tmp):
     """A file image (a PNG written here, top row first as PNG stores it) feeds a Diffuse BSDF;
     its texels are the file's bytes / 255, Blender's bottom row first."""
