@@ -21,6 +21,7 @@ from mathutils import Vector
 
 from addon import engine, export, rendering
 from addon.core import core
+from addon.export import images
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 if os.path.join(REPO, "tests") not in sys.path:
@@ -788,7 +789,7 @@ def check_register_unregister_register():
     assert engine.LAST.get("status") == "ok"
 
 
-BLEND_SAMPLES = ("room_mirror", "area_lamp", "ngons_subsurf", "instances")
+BLEND_SAMPLES = ("room_mirror", "area_lamp", "ngons_subsurf", "instances", "textured_floor")
 
 
 def check_blend_samples_open_and_match_their_json():
@@ -799,8 +800,9 @@ def check_blend_samples_open_and_match_their_json():
         raise Skip("no blend_samples yet (scripts/make_blend_samples.py)")
     for name in names:
         bpy.ops.wm.open_mainfile(filepath=os.path.join(folder, name + ".blend"))
-        data = exported()
-        with open(os.path.join(folder, name + ".json"), encoding="utf-8") as fh:
+        path = os.path.join(folder, name + ".json")
+        data = images.with_files(exported(), path, None)  # (small images are written inline)
+        with open(path, encoding="utf-8") as fh:
             saved = json.load(fh)
         assert _close(data, saved), f"{name}: this Blender exports differently from the JSON"
         core.load_scene(saved)
@@ -1336,4 +1338,178 @@ def check_comparison_process_cancels_again_and_again():
 
 
 # Every check_ function of this module, by name (the lanes run them one by one).
+
+
+# ---------------------------------------------------------------- image textures
+
+# The 2 x 2 texels of the test image, row 0 at the bottom (Blender's order), as 8-bit values.
+TEXELS = np.array([[[255, 0, 0], [0, 255, 0]], [[0, 0, 255], [255, 128, 0]]], dtype=np.float64)
+
+
+def _texel_image(name="texels"):
+    """A generated 2 x 2 byte image (sRGB) holding TEXELS, and its texels read back."""
+    img = bpy.data.images.new(name, 2, 2, alpha=False)
+    rgba = np.concatenate([TEXELS / 255, np.ones((2, 2, 1))], axis=2).astype(np.float32)
+    img.pixels.foreach_set(rgba.ravel())
+    back = np.empty(16, dtype=np.float32)
+    img.pixels.foreach_get(back)
+    return img, back.reshape(2, 2, 4)[:, :, :3]
+
+
+def _textured_plane(img, bsdf="ShaderNodeBsdfPrincipled"):
+    """A 2 x 2 plane at z = 0 with UV (0, 0) at (-1, -1), its material's colour from ``img``
+    (Closest), seen from above by a camera whose view it fills."""
+    mat = bpy.data.materials.new("textured")
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    shader = nodes.new(bsdf) if bsdf != "ShaderNodeBsdfPrincipled" else None
+    if shader is None:
+        shader = next(n for n in nodes if n.bl_idname == bsdf)
+    links.new(shader.outputs[0], out.inputs["Surface"])
+    tex = nodes.new("ShaderNodeTexImage")
+    tex.image, tex.interpolation = img, "Closest"
+    links.new(tex.outputs["Color"], (shader.inputs.get("Base Color") or shader.inputs["Color"]))
+    obj = quad("plane", 2.0, (0, 0, 0), materials=[mat])
+    layer = obj.data.uv_layers.new(name="UVMap")
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float32).ravel()
+    (
+        layer.uv.foreach_set("vector", uv)
+        if hasattr(layer, "uv")
+        else layer.data.foreach_set("uv", uv)
+    )
+    add_camera(location=(0, 0, 3), target=(0, 0, 0))
+    scene = bpy.context.scene
+    scene.render.resolution_x = scene.render.resolution_y = 20
+    scene.render.resolution_percentage = 100
+    scene.raytree.ambient = (0.5, 0.5, 0.5)
+    return obj, mat
+
+
+def _srgb_decode(c):
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c < 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _quarters_match_texels(image, texels):
+    """Pixel rows run top-down: the top-left quarter is u < 0.5, v > 0.5 (texel row 1)."""
+    h, w = image.shape[:2]
+    corners = [((0.25, 0.25), (1, 0)), ((0.25, 0.75), (1, 1)), ((0.75, 0.25), (0, 0))]
+    for (row, col), (tr, tc) in [*corners, ((0.75, 0.75), (0, 1))]:
+        got = image[int(row * h), int(col * w)]
+        want = 0.5 * _srgb_decode(texels[tr, tc])  # ambient 0.5 x ka 1 x the decoded texel
+        assert np.allclose(got, want, rtol=1e-5, atol=1e-6), (row, col, got, want)
+
+
+def check_image_texture_exports_texels_uvs_and_renders_them(tmp):
+    img, texels = _texel_image()
+    obj, mat = _textured_plane(img)
+    _read_f12_pixels(tmp)  # the test's own F12 output settings (file path too), set before
+    before = (snapshot(), _image_state(img))
+    warnings = []
+    data = exported(warnings)
+    (entry,) = data["images"]
+    assert entry["colorspace"] == "sRGB" and entry["name"] == img.name
+    assert np.array_equal(np.asarray(entry["pixels"])[:, :, :3], texels)
+    texture = data["materials"][0]["base_color_texture"]
+    assert texture["image"] == img.name and texture["interpolation"] == "Closest"
+    assert texture["extension"] == "REPEAT"
+    assert data["materials"][0]["color"] == [1.0, 1.0, 1.0]
+    assert not any("Base Color" in w for w in warnings), warnings
+    assert len(data["meshes"][0]["corner_uvs"]) == 4
+    _quarters_match_texels(core.render(core.load_scene(data), "A").image, texels)
+    # Written as a file: a small image inline, a larger one in a .npy beside the JSON (here
+    # forced); both render the texels.
+    for inline in (images.INLINE_TEXELS, 0):
+        path = os.path.join(tmp, f"plane{inline}.json")
+        images.INLINE_TEXELS, saved = inline, images.INLINE_TEXELS
+        try:
+            bpy.ops.raytree.export_scene(filepath=path)
+        finally:
+            images.INLINE_TEXELS = saved
+        with open(path, encoding="utf-8") as fh:
+            written = json.load(fh)["images"][0]
+        assert ("pixels" in written) == bool(inline), written.keys()
+        if not inline:
+            assert os.path.exists(os.path.join(tmp, written["file"]))
+        _quarters_match_texels(core.render(core.load_scene(path), "A").image, texels)
+    # The calibrated model: albedo of a white base colour, times the texel.
+    calibrated = export.export_scene(bpy.context.evaluated_depsgraph_get(), [], "calibrated")
+    assert calibrated["materials"][0]["albedo"] == [1.0, 1.0, 1.0]
+    # F12 renders the texels (in memory), and nothing of the user's data changed.
+    f12 = _read_f12_pixels(tmp)[::-1, :, :3]  # Blender's rows run bottom-up
+    _quarters_match_texels(f12, texels)
+    after = (snapshot(), _image_state(img))
+    changed = sorted(
+        k for k in set(before[0]) | set(after[0]) if before[0].get(k) != after[0].get(k)
+    )
+    assert not changed, f"changed by RayTree: {changed[:5]}"
+    assert after[1] == before[1], [a == b for a, b in zip(after[1], before[1], strict=True)]
+
+
+def _image_state(img):
+    px = np.empty(len(img.pixels), dtype=np.float32)
+    img.pixels.foreach_get(px)
+    return img.packed_file is None, img.filepath, img.source, img.is_dirty, px.tobytes()
+
+
+def check_texture_times_a_constant_through_a_multiply_mix():
+    """glTF's baseColorFactor: Image Texture x constant C in a Multiply Mix node (the 3.4+ Mix
+    node and the older MixRGB): the exported colour is C and the render C x the texel."""
+    factor = (0.5, 1.0, 0.25, 1.0)
+    tried = []
+    for kind in ("ShaderNodeMix", "ShaderNodeMixRGB"):
+        reset()
+        img, texels = _texel_image()
+        obj, mat = _textured_plane(img)
+        tree = mat.node_tree
+        try:
+            mix = tree.nodes.new(kind)
+        except RuntimeError:  # a Blender without this node type
+            continue
+        if kind == "ShaderNodeMix":
+            mix.data_type = "RGBA"
+        mix.blend_type = "MULTIPLY"
+        sockets = [s for s in mix.inputs if s.enabled and s.type in ("RGBA", "VALUE")]
+        fac, first, second = sockets
+        fac.default_value, second.default_value = 1.0, factor
+        tex = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeTexImage")
+        principled = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+        tree.links.new(tex.outputs["Color"], first)
+        out = next(s for s in mix.outputs if s.enabled and s.type == "RGBA")
+        tree.links.new(out, principled.inputs["Base Color"])
+        data = exported()
+        assert data["materials"][0]["base_color_texture"]["image"] == img.name, kind
+        assert np.allclose(data["materials"][0]["color"], factor[:3]), data["materials"][0]
+        image = core.render(core.load_scene(data), "A").image
+        _quarters_match_texels(image / np.array(factor[:3]), texels)
+        tried.append(kind)
+    assert len(tried) == 2, tried  # both node types exist in 3.4 and 5.0
+
+
+def check_diffuse_bsdf_texture_from_a_png_file_and_other_links_warn_once(tmp):
+    """A file image (a PNG written here, top row first as PNG stores it) feeds a Diffuse BSDF;
+    its texels are the file's bytes / 255, Blender's bottom row first."""
+    from addon.core import imageio
+
+    path = os.path.join(tmp, "texels.png")
+    imageio.write_bytes(path, imageio.png_bytes(TEXELS[::-1].astype(np.uint8)))
+    img = bpy.data.images.load(path)
+    texels = TEXELS / 255
+    obj, mat = _textured_plane(img, "ShaderNodeBsdfDiffuse")
+    nodes = mat.node_tree.nodes
+    diffuse = next(n for n in nodes if n.bl_idname == "ShaderNodeBsdfDiffuse")
+    noise = nodes.new("ShaderNodeTexNoise")
+    mat.node_tree.links.new(noise.outputs["Fac"], diffuse.inputs["Roughness"])
+    warnings = []
+    data = exported(warnings)
+    assert data["materials"][0]["base_color_texture"]["image"] == img.name
+    exported_texels = np.asarray(data["images"][0]["pixels"], dtype=np.float64)[:, :, :3]
+    assert np.allclose(exported_texels, texels, atol=1e-7), exported_texels
+    linked = [w for w in warnings if noise.name in w]
+    assert len(linked) == 1 and "Roughness" in linked[0] and diffuse.name in linked[0], warnings
+    _quarters_match_texels(core.render(core.load_scene(data), "A").image, texels)
+
+
 CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}
