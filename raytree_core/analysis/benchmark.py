@@ -1,33 +1,42 @@
 """Speed and scale of RayTree's core, measured on this machine in one run (scripts/benchmark.py is
-its command line; docs/performance.md quotes its figures).
+its command line; docs/performance.md quotes its figures; benchmark_report.py judges the
+targets and writes the Markdown).
 
-Sections:
+Sections (``SECTIONS``; ``run(only=...)`` picks some):
 
-* scenes: time and rays per second of A, B (n = 4), C and D on the bundled scenes
-  (blend_samples/*.json, their own sizes) and the paper's eight scenes (paper_scene_*.json, at
-  their 1024x768; missing ones are skipped);
+* memory: peak resident memory of a 1920x1080 render of 1,000 polygons, in a fresh process;
+* inner: ray-polygon pair tests per second (brute force and octree) against a numpy roofline
+  measured here: a vectorized multiply-add over arrays of as many elements;
 * threshold: C with and without the tree on small scenes, the crossover behind
   octree.MIN_POLYGONS;
-* scaling: microseconds per ray for 100, 1,000, 10,000 and 100,000 polygons with the octree (C)
-  and without (A). Without the tree 100,000 polygons are measured on a small image only (time
-  per ray does not depend on the image size there: each ray tests every polygon);
-* inner loop: ray-polygon pair tests per second (brute force and octree) against a numpy
-  roofline measured here: a vectorized multiply-add over arrays of as many elements;
-* workers: the same render with 1 and 2 worker processes;
-* memory: peak resident memory of a 1920x1080 render of 1,000 polygons, in a fresh process;
-* dense meshes: C on the 18-polygon Cornell box and on scanned-like meshes of 70,000 and
-  1,000,000 small triangles (scenes.scanned_scene) at 640x480, depth 2, two lights, each in a
-  fresh process (seconds, processor seconds, peak resident memory), and the growth of C's
-  time per ray from the box to the 70k mesh; with ``pythons`` (other interpreters, e.g. one
-  with numpy 2), the same renders in each, alternately.
+* scaling: microseconds per ray on the terrain for 100 to 100,000 polygons with the octree (C)
+  and without (A, on small images: each ray tests every polygon);
+* scenes: A, B (n = 4), C and D on the bundled scenes and the paper's eight;
+* dense: C on the 18-polygon Cornell box and on scanned-like meshes of 2k to 1M triangles
+  (scenes.scanned_scene) at 640x480, depth 2, two lights, and A on the small ones (smaller
+  images), each in a fresh process (seconds, processor seconds, peak resident memory); with
+  ``pythons`` (other interpreters, e.g. one with numpy 2), C on the 70k and 1M meshes in each,
+  alternately;
+* workers: C on the 70k scan at 640x480 with 1 and 2 worker processes, alternately, the same
+  pixels checked;
+* coherence: A, B n = 2, 3, 4 and B-adaptive n = 8 at 640x480 on held-out scenes (none in
+  blend_samples: ``held_out_scenes``) and on room.json, processor time, alternately;
+* speckle: D (B n = 4 over the octree) against C on the 70k scan: primary rays, and pixels
+  darker than C's away from silhouettes and shadow edges (benchmark_report.MASK);
+* blender (only when asked): F12 at 1920x1080 on Blender's default cube, bpy in a fresh
+  process per render, 1 and 2 workers, alternately;
+* dask (only when asked; dask is imported then): a 2-worker Dask LocalCluster against 2 local
+  workers on the workers section's render.
 
 Timings are of ``render()`` on a loaded scene (the JSON parse is not counted; C's tree build is).
-``quick`` shrinks every image; its figures are for checking, the full run's are the ones to quote.
-Each ``bench_*`` takes a ``log(message)`` callback for its progress.
+Where two variants are compared they run alternately and the best of the runs is kept (the
+machine may be shared). ``quick`` shrinks every image; its figures are for checking, the full
+run's are the ones to quote. Each ``bench_*`` takes a ``log(message)`` callback.
 """
 
 from __future__ import annotations
 
+import functools
 import glob
 import json
 import os
@@ -38,17 +47,45 @@ import time
 
 import numpy as np
 
+from ..accel import make_search
 from ..accel.brute_force import BruteForce
 from ..accel.culling import CullingCounters
 from ..accel.octree import MIN_POLYGONS, Octree
 from ..algorithms.render import render
 from ..geometry.rays import Rays
 from ..geometry.scene import load_scene
-from .scenes import terrain_scene
+from . import benchmark_report as report
+from .metrics import image_errors
+from .scenes import (
+    ROOM_MATERIALS,
+    box,
+    camera_json,
+    cornell_box,
+    material_json,
+    prism,
+    quad,
+    scanned_scene,
+    scene_json,
+    terrain_scene,
+)
 
-# The folder holding the raytree_core package: the memory child imports the core from there.
+# The folder holding the raytree_core package: the children import the core from there.
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 NEVER = 1 << 62  # octree_min_polygons that builds no tree: C as A
+SECTIONS = (
+    "memory",
+    "inner",
+    "threshold",
+    "scaling",
+    "scenes",
+    "dense",
+    "workers",
+    "coherence",
+    "speckle",
+    "blender",
+    "dask",
+)
+OPTIONAL = ("blender", "dask")  # slow or needing more than numpy: run only when asked
 
 
 def _quiet(message) -> None:
@@ -177,24 +214,113 @@ def bench_inner_loop(quick, log=_quiet):
     return out
 
 
-def bench_workers(quick, log=_quiet):
-    size = (320, 240) if quick else (640, 480)
-    scene = load_scene(terrain_scene(10000, *size))
-    # A ratio of two 10 s runs moves by 10-20% with the machine's other work: each is timed
-    # twice, alternately, and the faster of each kept (the least disturbed run).
-    runs = {1: [], 2: []}
-    for _ in range(1 if quick else 2):
-        for w in (1, 2):
-            runs[w].append(timed(scene, "C", workers=w))
-    one, two = (min(runs[w], key=lambda r: r["seconds"]) for w in (1, 2))
-    out = {
-        "scene": f"terrain 10,000 polygons {size[0]}x{size[1]}, C",
-        "one_worker_seconds": one["seconds"],
-        "two_workers_seconds": two["seconds"],
-        "speedup": round(one["seconds"] / two["seconds"], 3),
-        "same_rays": one["rays"] == two["rays"],
-    }
-    log(f"workers: {out}")
+# ---------------------------------------------------------------- held-out scenes
+
+# Scenes the renderer was never tuned on (none is in blend_samples/): each built from the
+# sample generators' parts with its own seed, so a run can be repeated exactly.
+HELD_OUT_SEEDS = {"boxes": 1601, "terrain": 1602, "room variant": 1603}
+
+
+def box_field(width=640, height=480, seed=HELD_OUT_SEEDS["boxes"], count=40):
+    """``count`` boxes of random sizes, places and colours on a glossy floor, two lights."""
+    rng = np.random.default_rng(seed)
+    mats = [material_json("floor", [0.6, 0.6, 0.55], 0.2, 0.7, 0.3, 20.0)]
+    mats += [
+        material_json(f"box {k}", rng.uniform(0.2, 0.9, 3).round(3).tolist(), 0.2, 0.8, 0.1, 15.0)
+        for k in range(4)
+    ]
+    xy = rng.uniform(-4, 4, (count, 2))
+    size = rng.uniform(0.3, 1.0, (count, 3)) * [1, 1, 2]
+    meshes = [quad("floor", [[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]], 0)]
+    meshes += [
+        box(x, y, 0.0, sx, sy, sz, int(1 + k % 4))
+        for k, ((x, y), (sx, sy, sz)) in enumerate(zip(xy, size, strict=True))
+    ]
+    lights = [
+        {"type": "point", "position": [-3.0, -4.0, 6.0], "intensity": 0.6},
+        {"type": "point", "position": [4.0, -1.0, 5.0], "intensity": 0.5},
+    ]
+    cam = camera_json([0.0, -9.0, 5.0], [0.0, 0.0, 0.5], [0, 0, 1], 55, width, height)
+    return scene_json(cam, mats, meshes, lights, [0.05, 0.05, 0.08], [0.1, 0.1, 0.1], 2)
+
+
+def seeded_terrain(width=640, height=480, seed=HELD_OUT_SEEDS["terrain"], cells=(24, 16)):
+    """A terrain of 2 x 24 x 16 triangles whose heights are random sines (phases and
+    frequencies from ``seed``), slightly glossy, under two lights, seen from above."""
+    rng = np.random.default_rng(seed)
+    nx, ny = cells
+    X, Y = np.meshgrid(np.linspace(-6, 6, nx + 1), np.linspace(-4, 4, ny + 1), indexing="xy")
+    Z = np.zeros_like(X)
+    for amp, (fx, fy), ph in zip(
+        (0.7, 0.3, 0.12), rng.uniform(0.3, 2.5, (3, 2)), rng.uniform(0, 6, 3), strict=True
+    ):
+        Z += amp * np.sin(fx * X + ph) * np.cos(fy * Y - ph)
+    verts = np.stack([X, Y, Z], -1).reshape(-1, 3)
+    idx = np.arange((nx + 1) * (ny + 1)).reshape(ny + 1, nx + 1)
+    a, b, c, d = (
+        idx[:-1, :-1].ravel(),
+        idx[:-1, 1:].ravel(),
+        idx[1:, 1:].ravel(),
+        idx[1:, :-1].ravel(),
+    )
+    faces = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    mesh = {"name": "terrain", "vertices": verts.tolist(), "faces": faces.tolist(), "material": 0}
+    mats = [material_json("ground", [0.45, 0.6, 0.35], 0.2, 0.7, 0.25, 20.0)]
+    lights = [
+        {"type": "point", "position": [-4.0, -3.0, 5.0], "intensity": 0.6},
+        {"type": "point", "position": [3.0, 2.0, 4.0], "intensity": 0.5},
+    ]
+    cam = camera_json([0.0, -8.0, 5.5], [0.0, 0.0, 0.0], [0, 0, 1], 55, width, height)
+    return scene_json(cam, mats, [mesh], lights, [0.3, 0.4, 0.6], [0.1, 0.1, 0.1], 2)
+
+
+def room_variant(width=640, height=480, seed=HELD_OUT_SEEDS["room variant"]):
+    """The sample room's materials and kinds of object (mirror, glass sheet, box, prism), moved,
+    resized and seen from another place drawn from ``seed``."""
+    rng = np.random.default_rng(seed)
+    bx, by, px, py = rng.uniform(-1.5, 1.5, 4)
+    meshes = [
+        quad("floor", [[-3, -3, 0], [3, -3, 0], [3, 3, 0], [-3, 3, 0]], 0),
+        quad("back wall", [[-3, 3, 0], [3, 3, 0], [3, 3, 3], [-3, 3, 3]], 1),
+        quad("right wall", [[3, 3, 0], [3, -3, 0], [3, -3, 3], [3, 3, 3]], 1),
+        quad(
+            "mirror", [[-1.5, 2.98, 0.3], [1.5, 2.98, 0.3], [1.5, 2.98, 2.3], [-1.5, 2.98, 2.3]], 2
+        ),
+        quad(
+            "glass sheet",
+            [[-1.8, -1.0, 0.0], [-0.6, -1.4, 0.0], [-0.6, -1.4, 1.5], [-1.8, -1.0, 1.5]],
+            3,
+        ),
+        box(bx, by, 0.0, *rng.uniform(0.6, 1.2, 3), 4),
+        prism(
+            px, py, 0.0, rng.uniform(0.4, 0.7), rng.uniform(0.8, 1.6), int(rng.integers(5, 9)), 5
+        ),
+    ]
+    lights = [
+        {"type": "point", "position": [-1.5, -2.0, 2.8], "intensity": 0.7},
+        {"type": "point", "position": [2.0, 0.5, 2.7], "intensity": 0.5},
+    ]
+    eye = [float(rng.uniform(-2.0, 0.0)), -5.8, float(rng.uniform(1.5, 2.3))]
+    cam = camera_json(eye, [0.3, 0.6, 0.9], [0, 0, 1], 55.0, width, height)
+    mats = [material_json(*m) for m in ROOM_MATERIALS]
+    return scene_json(cam, mats, meshes, lights, [0.02, 0.02, 0.03], [0.12, 0.12, 0.12], 3)
+
+
+def held_out_scenes(width, height, scenes_dir):
+    """(name, scene dict) of the held-out scenes and of blend_samples' room.json, at the size."""
+    out = [
+        ("cornell", cornell_box(width, height)),
+        ("scan 2k", scanned_scene(2000, width, height)),
+        ("boxes", box_field(width, height)),
+        ("terrain", seeded_terrain(width, height)),
+        ("room variant", room_variant(width, height)),
+    ]
+    path = os.path.join(scenes_dir, "room.json")
+    if os.path.isfile(path):
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+        data["camera"].update(width=width, height=height)
+        out.append(("room.json", data))
     return out
 
 
@@ -225,16 +351,18 @@ def bench_memory(quick, log=_quiet):
     return res
 
 
+# ---------------------------------------------------------------- dense meshes, fresh processes
+
 DENSE_CHILD = """
 import json, resource, sys, time
 sys.path.insert(0, {root!r})
 import numpy as np
 from raytree_core.analysis.scenes import cornell_box, scanned_scene
 from raytree_core import load_scene, render
-n, w, h = {n}, {w}, {h}
+n, w, h, alg = {n}, {w}, {h}, {alg!r}
 scene = load_scene(cornell_box(w, h) if n == 18 else scanned_scene(n, w, h))
 t0, c0 = time.perf_counter(), time.process_time()
-r = render(scene, "C")
+r = render(scene, alg)
 s, c = time.perf_counter() - t0, time.process_time() - c0
 print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
                   "seconds": round(s, 3), "cpu_seconds": round(c, 3),
@@ -243,230 +371,297 @@ print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_ma
 """
 
 
-def _dense_run(python, n, w, h):
-    code = DENSE_CHILD.format(root=ROOT, n=n, w=w, h=h)
+def _child(python, code):
+    """Runs ``code`` in a fresh ``python``; the JSON of its last line, or {"error": ...}."""
     out = subprocess.run([python, "-c", code], capture_output=True, text=True)
     if out.returncode != 0:
-        return {"error": out.stderr.strip().splitlines()[-1:], "python": python}
-    res = json.loads(out.stdout.strip().splitlines()[-1])
-    res.update(image=f"{w}x{h}", python=python, scene="cornell" if n == 18 else f"scan {n}")
-    res["us_per_ray"] = round(1e6 * res["cpu_seconds"] / max(res["rays"], 1), 3)
+        return {"error": " ".join(out.stderr.strip().splitlines()[-1:]) or f"exit {out.returncode}"}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _dense_run(python, n, size, alg="C"):
+    w, h = size
+    res = _child(python, DENSE_CHILD.format(root=ROOT, n=n, w=w, h=h, alg=alg))
+    res.update(image=f"{w}x{h}", python=python, algorithm=alg)
+    res["scene"] = "cornell" if n == 18 else f"scan {n}"
+    if "error" not in res:
+        res["us_per_ray"] = round(1e6 * res["cpu_seconds"] / max(res["rays"], 1), 3)
     return res
 
 
+def dense_plan(quick, pythons=()):
+    """The dense renders as (algorithm, polygons, image size, interpreters, repeats): C at
+    640x480 from the Cornell box to 1M; A (brute force) where feasible, on smaller images (its
+    time per ray hardly depends on the image: every ray tests every polygon)."""
+    if quick:
+        c_sizes, a_sizes, size = (18, 2000, 70000), {18: (80, 60), 2000: (80, 60)}, (160, 120)
+    else:
+        c_sizes, size = (18, 2000, 10000, 70000, 1000000), (640, 480)
+        a_sizes = {18: (160, 120), 2000: (160, 120), 10000: (80, 60)}
+    here = [sys.executable]
+    plan = []
+    for n in c_sizes:
+        every = here + list(pythons) if n >= 70000 else here
+        plan.append(("C", n, size, every, 1 if quick or n > 100000 else 2))
+    plan += [("A", n, s, here, 1) for n, s in a_sizes.items()]
+    return plan
+
+
 def bench_dense(quick, log=_quiet, pythons=()):
-    """C on the Cornell box and on scanned-like meshes, each render in a fresh process (its
-    peak memory is the render's), in every interpreter of ``pythons`` after this one,
-    alternately; the best of two runs of each (by processor time: the machine is shared)."""
-    w, h = (160, 120) if quick else (640, 480)
-    interpreters = [sys.executable, *pythons]
-    sizes = (18, 70000) if quick else (18, 70000, 1000000)
+    """Each render of ``dense_plan`` in a fresh process (its peak memory is the render's), the
+    interpreters alternately, the best of the repeats by processor time (the machine may be
+    shared, and a single-process render's processor time is its time on one core)."""
     rows = []
-    for n in sizes:
+    for alg, n, size, interpreters, repeats in dense_plan(quick, pythons):
         runs = {p: [] for p in interpreters}
-        for _ in range(1 if quick or n > 100000 else 2):
+        for _ in range(repeats):
             for p in interpreters:
-                runs[p].append(_dense_run(p, n, w, h))
+                runs[p].append(_dense_run(p, n, size, alg))
         for p in interpreters:
-            ok = [r for r in runs[p] if "error" not in r]
-            best = min(ok, key=lambda r: r["cpu_seconds"]) if ok else runs[p][0]
-            rows.append(best)
-            log(f"dense: {best}")
+            row = report.best(runs[p]) or runs[p][0]
+            rows.append(row)
+            log(f"dense: {row}")
     return rows
 
 
-def dense_growth(rows, python=None) -> float | None:
-    """Growth of C's processor time per ray from the Cornell box to the 70k mesh."""
-    python = python or sys.executable
-    by = {r["scene"]: r for r in rows if r.get("python") == python and "error" not in r}
-    if "cornell" in by and "scan 70000" in by:
-        return round(by["scan 70000"]["us_per_ray"] / by["cornell"]["us_per_ray"], 2)
-    return None
+# ---------------------------------------------------------------- workers, Dask, F12
 
 
-def _dense_lines(res) -> list[str]:
-    lines = ["", "## Dense meshes (C, each render in a fresh process)", ""]
-    lines.append(
-        "| scene | polygons | image | numpy | seconds | processor s | rays | us/ray "
-        "(processor) | peak MB |"
+@functools.lru_cache(maxsize=1)
+def scan_scene(n, width, height):
+    """The loaded scanned-like scene and its faces per mesh (kept: several sections use it)."""
+    data = scanned_scene(n, width, height)
+    return load_scene(data), tuple(len(m["faces"]) for m in data["meshes"])
+
+
+def _size(quick):
+    return (160, 120) if quick else (640, 480)
+
+
+def _wall(scene, algorithm, **kw):
+    t0 = time.perf_counter()
+    r = render(scene, algorithm, **kw)
+    return time.perf_counter() - t0, r
+
+
+def _same(a, b) -> bool:
+    return bool(np.array_equal(a.image, b.image) and np.array_equal(a.polygon_ids, b.polygon_ids))
+
+
+def compare_two(first, second, repeats):
+    """Runs ``first()`` and ``second()`` alternately ``repeats`` times; each returns (seconds,
+    result). The best seconds of each and their first results."""
+    times, results = ([], []), [None, None]
+    for _ in range(repeats):
+        for k, fn in enumerate((first, second)):
+            s, r = fn()
+            times[k].append(s)
+            results[k] = results[k] or r
+    return min(times[0]), min(times[1]), results
+
+
+def bench_workers(quick, log=_quiet):
+    """C on the 70k scan with 1 and 2 workers, alternately, the best wall time of each (two
+    processes share the work: processor time would not show it)."""
+    w, h = _size(quick)
+    scene, _ = scan_scene(70000, w, h)
+    one, two, (r1, r2) = compare_two(
+        lambda: _wall(scene, "C", workers=1),
+        lambda: _wall(scene, "C", workers=2),
+        1 if quick else 2,
     )
-    lines.append("|---|---|---|---|---|---|---|---|---|")
-    for r in res["dense"]:
-        if "error" in r:
-            lines.append(f"| failed: {r['error']} ({r['python']}) |")
-            continue
-        lines.append(
-            f"| {r['scene']} | {r['polygons']} | {r['image']} | {r['numpy']} | {r['seconds']} | "
-            f"{r['cpu_seconds']} | {r['rays']} | {r['us_per_ray']} | {r['peak_rss_mb']:.0f} |"
-        )
-    g = res.get("dense_growth")
-    if g is not None:
-        lines += ["", f"Growth of C's time per ray from the Cornell box to the 70k mesh: {g}x."]
-    return lines
-
-
-def _scenes_lines(res) -> list[str]:
-    lines = ["## Scenes", ""]
-    lines.append("| scene | image | polygons | A s | B(4) s | C s | D s | A rays/s | C rays/s |")
-    lines.append("|---|---|---|---|---|---|---|---|---|")
-    by_scene = {}
-    for r in res["scenes"]:
-        by_scene.setdefault(r["scene"], {})[r["algorithm"]] = r
-    for name, d in by_scene.items():
-        a = d["A"]
-        lines.append(
-            f"| {name} | {a['image']} | {a['polygons']} | {d['A']['seconds']} | "
-            f"{d['B']['seconds']} | {d['C']['seconds']} ({d['C']['search']}) | "
-            f"{d['D']['seconds']} | {d['A']['rays_per_second']:.0f} | "
-            f"{d['C']['rays_per_second']:.0f} |"
-        )
-    return lines
-
-
-def _threshold_lines(res) -> list[str]:
-    lines = ["", "## Threshold (C with and without the tree)", ""]
-    lines.append(f"Current octree.MIN_POLYGONS = {MIN_POLYGONS}.")
-    lines.append("")
-    lines.append("| polygons | image | brute force s | octree s |")
-    lines.append("|---|---|---|---|")
-    for r in res["threshold"]:
-        lines.append(
-            f"| {r['polygons']} | {r['image']} | {r['brute_seconds']} | {r['octree_seconds']} |"
-        )
-    return lines
-
-
-def _scaling_lines(res) -> list[str]:
-    lines = ["", "## Time per ray against the polygon count", ""]
-    lines.append("| polygons | search | image | seconds | rays | us per ray |")
-    lines.append("|---|---|---|---|---|---|")
-    for r in res["scaling"]:
-        lines.append(
-            f"| {r['polygons']} | {'octree (C)' if r['with_octree'] else 'brute force (A)'} | "
-            f"{r['image']} | {r['seconds']} | {r['rays']} | {r['us_per_ray']} |"
-        )
-    g = res["scaling_growth"]
-    lines.append("")
-    lines.append(
-        f"Growth of time per ray from 1,000 to 100,000 polygons: with the octree "
-        f"{g['octree']:.2f}x; without it {g['brute_force']:.1f}x (its 100,000 point measured "
-        "on a small image)."
-    )
-    return lines
-
-
-def _inner_loop_lines(res) -> list[str]:
-    il = res["inner_loop"]
-    lines = ["", "## Inner loop against the numpy roofline", ""]
-    lines.append("| loop | pair tests | seconds | tests per second | multiply-adds per test |")
-    lines.append("|---|---|---|---|---|")
-    for k in ("brute_force", "octree"):
-        v = il[k]
-        label = "octree (its traversal included)" if k == "octree" else "brute force"
-        lines.append(
-            f"| {label} | {v['pairs']} | {v['seconds']} | {v['pairs_per_second']:.3g} | "
-            f"{v['multiply_adds_per_test']} |"
-        )
-    lines.append(
-        f"| roofline: a*b+c | {il['roofline']['elements']} | {il['roofline']['seconds']} | "
-        f"{il['roofline']['per_second']:.3g} | 1 |"
-    )
-    return lines
-
-
-def _workers_memory_lines(res) -> list[str]:
-    w = res["workers"]
-    lines = ["", "## Worker processes", ""]
-    lines.append(
-        f"{w['scene']}: 1 worker {w['one_worker_seconds']} s, 2 workers "
-        f"{w['two_workers_seconds']} s: {w['speedup']}x (same rays: {w['same_rays']})."
-    )
-    m = res["memory"]
-    lines += ["", "## Memory", ""]
-    if "error" in m:
-        lines.append(f"failed: {m['error']}")
-    else:
-        lines.append(
-            f"C, {m['polygons']} polygons at {m['image']}: peak resident {m['peak_rss_mb']:.0f} "
-            f"MB ({m['seconds']:.1f} s, {m['rays']} rays)."
-        )
-    return lines
-
-
-def markdown(res) -> str:
-    lines = [f"# RayTree benchmark ({'quick' if res['quick'] else 'full'} run)", ""]
-    lines.append(f"Machine: {res['machine']}. Load average at start: {res['load_at_start']}.")
-    lines.append("")
-    lines += _scenes_lines(res) + _threshold_lines(res) + _scaling_lines(res)
-    lines += _inner_loop_lines(res) + _workers_memory_lines(res)
-    if "dense" in res:
-        lines += _dense_lines(res)
-    lines += ["", "## Targets", ""]
-    for t in res["targets"]:
-        lines.append(f"- {t}")
-    return "\n".join(lines) + "\n"
-
-
-def targets(res):
-    out = []
-    full = not res["quick"]
-    big = [r for r in res["scaling"] if r["with_octree"] and r["polygons"] >= 90000]
-    if big:
-        r = big[0]
-        ok = r["seconds"] < 60
-        note = "" if r["image"] == "640x480" else " (not the target's 640x480: quick run)"
-        out.append(
-            f"100,000 polygons, {r['image']}, depth 2, two lights, C: {r['seconds']} s "
-            f"(target < 60 s: {'met' if ok else 'NOT met'}){note}"
-        )
-    quick = "" if full else " (quick run: small images, where the fixed costs weigh more)"
-    g = res["scaling_growth"]["octree"]
-    out.append(f"time per ray 1k -> 100k with the octree grows {g:.2f}x (target <= 3x){quick}")
-    paper = [r for r in res["scenes"] if r["scene"].startswith("paper_scene_")]
-    for alg, limit in (("A", 30), ("C", 10)):
-        rs = [r for r in paper if r["algorithm"] == alg]
-        if rs:
-            worst = max(rs, key=lambda r: r["seconds"])
-            size = "" if full else " (quick run: images 1/4 of the size)"
-            out.append(
-                f"paper scenes with {alg}: slowest {worst['scene']} {worst['seconds']} s at "
-                f"{worst['image']} (target < {limit} s at 1024x768){size}"
-            )
-    w = res["workers"]
-    out.append(f"2 workers vs 1: {w['speedup']}x (target >= 1.7x){quick}")
-    m = res["memory"]
-    if "peak_rss_mb" in m:
-        out.append(f"{m['image']} render of 1,000 polygons: peak RSS {m['peak_rss_mb']:.0f} MB")
-    return out + _dense_targets(res, quick)
-
-
-def _dense_targets(res, quick) -> list[str]:
-    out = []
-    rows = [r for r in res.get("dense", []) if "error" not in r]
-    g = res.get("dense_growth")
-    if g is not None:
-        out.append(f"C per ray, Cornell box -> 70k scan: {g}x (target <= 4x){quick}")
-    for r in rows:
-        if r["python"] != sys.executable or r["scene"] == "cornell":
-            continue
-        big = r["polygons"] > 100000
-        limit = "< 2 GB" if big else "< 15 s on one core, < 1 GB"
-        out.append(
-            f"{r['scene']} at {r['image']}, C: {r['seconds']} s ({r['cpu_seconds']} processor "
-            f"s), peak {r['peak_rss_mb']:.0f} MB (target {limit}){quick}"
-        )
-    others = {r["python"] for r in rows} - {sys.executable}
-    for p in sorted(others):
-        mine = {r["scene"]: r for r in rows if r["python"] == sys.executable}
-        theirs = [r for r in rows if r["python"] == p and r["scene"] in mine]
-        if theirs:
-            r = max(theirs, key=lambda r: r["polygons"])
-            ratio = r["cpu_seconds"] / mine[r["scene"]]["cpu_seconds"]
-            out.append(
-                f"numpy {r['numpy']} against {mine[r['scene']]['numpy']} on {r['scene']}: "
-                f"{ratio:.2f}x the processor time (target <= 1.10x)"
-            )
+    out = {
+        "scene": f"70k scan, C, {w}x{h}",
+        "one_worker_seconds": round(one, 3),
+        "two_workers_seconds": round(two, 3),
+        "speedup": round(one / two, 3),
+        "same_pixels": _same(r1, r2),
+        "same_rays": r1.stats["rays"] == r2.stats["rays"],
+        "worker_processes": r2.stats.get("worker_processes"),
+    }
+    log(f"workers: {out}")
     return out
+
+
+def bench_dask(quick, log=_quiet):
+    """A 2-worker Dask LocalCluster (started first: a cluster's workers are already running)
+    against 2 local workers on the workers section's render, alternately."""
+    try:
+        from dask.distributed import LocalCluster
+    except ImportError:
+        return {"error": "dask.distributed is not installed (pip install -e '.[cluster]')"}
+    w, h = _size(quick)
+    scene, _ = scan_scene(70000, w, h)
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
+        address = cluster.scheduler_address
+        local, dask, (r1, r2) = compare_two(
+            lambda: _wall(scene, "C", workers=2),
+            lambda: _wall(scene, "C", scheduler=address),
+            1 if quick else 2,
+        )
+    out = {
+        "scene": f"70k scan, C, {w}x{h}",
+        "local_seconds": round(local, 3),
+        "dask_seconds": round(dask, 3),
+        "ratio": round(dask / local, 3),
+        "same_pixels": _same(r1, r2),
+    }
+    log(f"dask: {out}")
+    return out
+
+
+BLENDER_CHILD = """
+import hashlib, json, sys, time
+sys.path.insert(0, {root!r})
+import bpy
+import addon
+from addon import engine
+addon.register()
+bpy.ops.wm.read_factory_settings(use_empty=False)  # Blender's default cube, camera and light
+scene = bpy.context.scene
+scene.render.engine = "RAYTREE"
+scene.render.resolution_x, scene.render.resolution_y = {w}, {h}
+scene.render.resolution_percentage = 100
+scene.raytree.algorithm = "A"
+scene.raytree.workers = {workers}
+t0 = time.perf_counter()
+bpy.ops.render.render()
+s = time.perf_counter() - t0
+r = engine.LAST["result"]
+print(json.dumps({{"seconds": round(s, 3), "worker_processes": r.stats.get("worker_processes"),
+                  "digest": hashlib.sha1(r.image.tobytes()).hexdigest()}}))
+"""
+
+
+def bench_blender(quick, log=_quiet):
+    """F12 (bpy.ops.render.render through the RayTree engine, bpy 5 in-process) at 1920x1080
+    on the default cube, 1 and 2 workers, each in a fresh process, alternately; the best of
+    each. Timed from F12 to its end, the image's handoff to Blender included."""
+    w, h = (960, 540) if quick else (1920, 1080)
+    runs = {1: [], 2: []}
+    for _ in range(1 if quick else 2):
+        for k in (1, 2):
+            runs[k].append(
+                _child(sys.executable, BLENDER_CHILD.format(root=ROOT, w=w, h=h, workers=k))
+            )
+    one, two = (report.best(runs[k], "seconds") for k in (1, 2))
+    if one is None or two is None:
+        return {"error": next(r["error"] for r in runs[1] + runs[2] if "error" in r)}
+    out = {
+        "scene": f"default cube, A, F12 at {w}x{h}",
+        "one_worker_seconds": one["seconds"],
+        "two_workers_seconds": two["seconds"],
+        "speedup": round(one["seconds"] / two["seconds"], 3),
+        "same_pixels": one["digest"] == two["digest"],
+        "worker_processes": two["worker_processes"],
+    }
+    log(f"blender: {out}")
+    return out
+
+
+# ---------------------------------------------------------------- image coherence
+
+# The coherence section's renders: A, and B (n = 2, 3, 4) and B-adaptive (n = 8) against it.
+VARIANTS = {
+    "A": ("A", 1),
+    "B2": ("B", 2),
+    "B3": ("B", 3),
+    "B4": ("B", 4),
+    "Bad8": ("B-adaptive", 8),
+}
+
+
+def _cpu(scene, algorithm, mesh):
+    c0 = time.process_time()
+    r = render(scene, algorithm, mesh=mesh)
+    return time.process_time() - c0, r
+
+
+def coherence_row(name, data, repeats):
+    """Every variant on one scene, in turn ``repeats`` times (processor seconds, the best of
+    each); the max error of B n=3 and of B-adaptive n=8 against A (linear values, every
+    channel, as the mesh-size comparison measures it)."""
+    scene = load_scene(data)
+    seconds = {k: [] for k in VARIANTS}
+    images = {}
+    for _ in range(repeats):
+        for key, (alg, n) in VARIANTS.items():
+            s, r = _cpu(scene, alg, n)
+            seconds[key].append(s)
+            images.setdefault(key, r.image)
+    cam = scene.camera
+    return {
+        "scene": name,
+        "polygons": len(scene.polygons),
+        "image": f"{cam.width}x{cam.height}",
+        "seconds": {k: round(min(v), 3) for k, v in seconds.items()},
+        "max_error": {k: image_errors(images[k], images["A"])["max"] for k in ("B3", "Bad8")},
+    }
+
+
+def bench_coherence(quick, scenes_dir, log=_quiet):
+    """B's speed-up and B-adaptive's error and time on scenes B was never tuned on."""
+    rows = []
+    for name, data in held_out_scenes(*_size(quick), scenes_dir):
+        rows.append(coherence_row(name, data, 1 if quick else 2))
+        log(f"coherence: {rows[-1]}")
+    return rows
+
+
+# ---------------------------------------------------------------- speckle on the dense mesh
+
+
+def lit_lights(scene, polygon_ids) -> np.ndarray:
+    """Per pixel, a bit per light: set where the light reaches the point the pixel's primary
+    ray hits (no opaque polygon on the way, the light on the side the camera sees). The hit is
+    the pixel's ray against its polygon's plane; one batch of shadow rays per light."""
+    polys, cam = scene.polygons, scene.camera
+    index = np.full(int(polys.face_id.max()) + 1, -1, dtype=np.int64)
+    index[polys.face_id] = np.arange(len(polys))
+    rows, cols = np.nonzero(polygon_ids >= 0)
+    p = index[polygon_ids[rows, cols]]
+    d = cam.directions(rows, cols)
+    n = polys.normal[p]
+    nd = np.einsum("ij,ij->i", n, d)
+    t = (polys.plane_d[p] - n @ cam.eye) / nd
+    point = cam.eye + t[:, None] * d
+    search = make_search(polys)
+    kt = scene.materials.kt[polys.material]
+    lit = np.zeros(polygon_ids.shape, dtype=np.int64)
+    for li, light in enumerate(scene.lights):
+        to = light.position - point
+        dist = np.linalg.norm(to, axis=1)
+        L = to / dist[:, None]
+        s = search.transmittance(Rays.make(point, L, tmax=dist, skip=p), kt, CullingCounters())
+        facing = np.einsum("ij,ij->i", n, L) * nd < 0  # light and camera on the same side
+        lit[rows, cols] |= ((s > 0) & facing).astype(np.int64) << li
+    return lit
+
+
+def bench_speckle(quick, log=_quiet):
+    """D (B n = 4 over the octree) against C on the 70k scan: primary rays, and the pixels
+    darker than C's by more than 16/255, in all and away from silhouettes and shadow edges
+    (report.MASK over the objects seen and the lights lit)."""
+    w, h = _size(quick)
+    scene, faces = scan_scene(70000, w, h)
+    c = render(scene, "C")
+    d = render(scene, "D", mesh=4)
+    steady = report.MASK(report.face_owner(faces, c.polygon_ids), lit_lights(scene, c.polygon_ids))
+    out = {
+        "image": f"{w}x{h}",
+        "c_primary": c.stats["rays"]["primary"],
+        "d_primary": d.stats["rays"]["primary"],
+        "c_rays": c.stats["rays"]["total"],
+        "d_rays": d.stats["rays"]["total"],
+        "darker_all": report.darker_pixels(d.image, c.image),
+        "darker_steady": report.darker_pixels(d.image, c.image, steady),
+        "steady_pixels": int(np.count_nonzero(steady)),
+    }
+    log(f"speckle: {out}")
+    return out
+
+
+# ---------------------------------------------------------------- the run
 
 
 def scaling_growth(scaling, octree: bool) -> float:
@@ -476,32 +671,62 @@ def scaling_growth(scaling, octree: bool) -> float:
     return lo[-1]["us_per_ray"] / lo[0]["us_per_ray"]
 
 
-def run(quick: bool, scenes_dir: str, log=_quiet, pythons=()) -> dict:
-    """Every section, in the order of the full run; the results dict (benchmark.json).
-    ``pythons``: other interpreters the dense-mesh section runs too (e.g. numpy 2's)."""
+def sections(only=None, extra=()) -> tuple:
+    """The sections to run, in the run's order: ``only``'s (every default one when None) and
+    ``extra``'s; ValueError naming the choices for an unknown name."""
+    chosen = set(only) if only else set(SECTIONS) - set(OPTIONAL)
+    chosen |= set(extra)
+    unknown = sorted(chosen - set(SECTIONS))
+    if unknown:
+        raise ValueError(f"unknown section {', '.join(unknown)} (one of {', '.join(SECTIONS)})")
+    return tuple(s for s in SECTIONS if s in chosen)
+
+
+def _measure(name, quick, scenes_dir, log, pythons):
+    table = {
+        "memory": lambda: bench_memory(quick, log),
+        "inner": lambda: bench_inner_loop(quick, log),
+        "threshold": lambda: bench_threshold(quick, log),
+        "scaling": lambda: bench_scaling(quick, log),
+        "scenes": lambda: bench_scenes(quick, scenes_dir, log),
+        "dense": lambda: bench_dense(quick, log, pythons),
+        "workers": lambda: bench_workers(quick, log),
+        "coherence": lambda: bench_coherence(quick, scenes_dir, log),
+        "speckle": lambda: bench_speckle(quick, log),
+        "blender": lambda: bench_blender(quick, log),
+        "dask": lambda: bench_dask(quick, log),
+    }
+    return table[name]()
+
+
+def run(quick: bool, scenes_dir: str, log=_quiet, pythons=(), only=None) -> dict:
+    """The sections ``only`` names (``sections()``'s default: all but blender and dask), in
+    order; the results dict (benchmark.json) with every target's verdict. ``pythons``: other
+    interpreters the dense section runs too (e.g. numpy 2's)."""
     t0 = time.perf_counter()
+    chosen = sections(only)
     res = {
         "quick": quick,
+        "sections": list(chosen),
+        "python": sys.executable,
         "machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python "
         f"{platform.python_version()}, numpy {np.__version__}",
         "load_at_start": [round(x, 2) for x in os.getloadavg()],
         "min_polygons": MIN_POLYGONS,
     }
-    res["memory"] = bench_memory(quick, log)
-    res["inner_loop"] = bench_inner_loop(quick, log)
-    res["threshold"] = bench_threshold(quick, log)
-    res["scaling"] = bench_scaling(quick, log)
-    res["workers"] = bench_workers(quick, log)
-    res["scenes"] = bench_scenes(quick, scenes_dir, log)
-    res["dense"] = bench_dense(quick, log, pythons)
-    res["dense_growth"] = dense_growth(res["dense"])
-    res["scaling_growth"] = {
-        "octree": scaling_growth(res["scaling"], True),
-        "brute_force": scaling_growth(res["scaling"], False),
-    }
+    for name in chosen:
+        s0 = time.perf_counter()
+        res[name] = _measure(name, quick, scenes_dir, log, pythons)
+        res.setdefault("section_seconds", {})[name] = round(time.perf_counter() - s0, 1)
+    if "scaling" in res:
+        res["scaling_growth"] = {
+            "octree": scaling_growth(res["scaling"], True),
+            "brute_force": scaling_growth(res["scaling"], False),
+        }
     res["load_at_end"] = [round(x, 2) for x in os.getloadavg()]
     res["total_seconds"] = round(time.perf_counter() - t0, 1)
-    res["targets"] = targets(res)
+    res["targets"] = report.all_targets(res)
+    res["earlier_targets"] = report.earlier_targets(res)
     return res
 
 
@@ -510,8 +735,9 @@ def write(res: dict, out: str) -> str:
     with open(os.path.join(out, "benchmark.json"), "w", encoding="utf-8") as fh:
         json.dump(res, fh, indent=2, default=float)
         fh.write("\n")
-    md = markdown(res)
-    md += f"\nTotal run time {res['total_seconds']} s; load at end {res['load_at_end']}.\n"
+    md = report.markdown(res)
+    md += f"\nTotal run time {res['total_seconds']} s (by section: {res['section_seconds']}); "
+    md += f"load at end {res['load_at_end']}.\n"
     with open(os.path.join(out, "benchmark.md"), "w", encoding="utf-8") as fh:
         fh.write(md)
     return md

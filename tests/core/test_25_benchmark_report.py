@@ -1,0 +1,278 @@
+"""The benchmark's pure parts on hand-made inputs: the verdict of each target, the growth of
+time per ray, the mask of pixels away from silhouettes and shadow edges, the count of darker
+pixels, the Markdown, the choice of sections, and the held-out scenes. Nothing here times
+anything: speed is the benchmark's to measure."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from raytree_core import load_scene, render
+from raytree_core.analysis import benchmark
+from raytree_core.analysis import benchmark_report as rep
+from raytree_core.analysis.scenes import camera_json, material_json, quad, scene_json
+
+REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
+
+def srgb_to_linear(s):
+    s = np.asarray(s, dtype=np.float64)
+    return np.where(s <= 0.04045, s / 12.92, ((s + 0.055) / 1.055) ** 2.4)
+
+
+# ---------------------------------------------------------------- verdicts and growth
+
+
+def test_01_a_verdict_line_says_target_value_and_met_or_not():
+    assert rep.verdict_line(rep.verdict("speed >= 2x", "2.5x", True)) == "speed >= 2x: 2.5x (met)"
+    assert rep.verdict_line(rep.verdict("t < 1 s", "3 s", False)) == "t < 1 s: 3 s (not met)"
+    line = rep.verdict_line(rep.verdict("dask", "not run", None, "quick run"))
+    assert line == "dask: not run (not measured; quick run)"
+
+
+def test_02_comparisons_keep_the_limit_on_the_right_side_and_none_is_unmeasured():
+    assert rep.at_most(4.0, 4.0) is True and rep.at_most(4.01, 4.0) is False
+    assert rep.below(15.0, 15.0) is False and rep.below(14.9, 15.0) is True
+    assert rep.at_least(1.7, 1.7) is True and rep.at_least(1.69, 1.7) is False
+    assert rep.at_most(None, 1) is None and rep.below(None, 1) is None
+
+
+def test_03_growth_is_the_big_scene_time_per_ray_over_the_small_one():
+    assert rep.growth(2.0, 8.0) == 4.0
+    assert rep.growth(3.0, 1.0) == 0.33
+    assert rep.growth(None, 8.0) is None and rep.growth(2.0, None) is None
+    assert rep.growth(0.0, 8.0) is None
+
+
+def test_04_best_is_the_least_disturbed_run_and_ignores_failures():
+    runs = [{"cpu_seconds": 3.0}, {"error": "killed"}, {"cpu_seconds": 2.5, "k": 1}]
+    assert rep.best(runs) == {"cpu_seconds": 2.5, "k": 1}
+    assert rep.best([{"error": "x"}]) is None
+    assert rep.best([{"seconds": 9.0}, {"seconds": 4.0}], "seconds") == {"seconds": 4.0}
+
+
+# ---------------------------------------------------------------- the speckle measure
+
+
+def test_05_steady_mask_keeps_pixels_whose_3x3_sees_one_surface_and_one_set_of_lights():
+    owner = np.zeros((6, 8), dtype=int)
+    owner[:, 5:] = 1  # a silhouette between columns 4 and 5
+    owner[0, 0] = -1  # a background pixel
+    lit = np.full((6, 8), 0b11)
+    lit[4:, :] = 0b01  # a shadow edge between rows 3 and 4
+    m = rep.steady_mask(owner, lit)
+    assert not m[:, 4].any() and not m[:, 5].any()  # next to the silhouette
+    assert not m[3, :].any() and not m[4, :].any()  # next to the shadow edge
+    assert not m[0, 0] and not m[0, 1] and not m[1, 1]  # the background and its neighbours
+    assert m[2, 2] and m[1, 3] and m[5, 2] and m[1, 7] and m[5, 7]  # interior, and borders
+    assert m[2, 6]  # the other surface's inside is steady too
+    assert rep.steady_mask(np.zeros((3, 3), int), np.zeros((3, 3), int)).all()
+
+
+def test_06_steady_mask_refuses_arrays_that_do_not_match():
+    with pytest.raises(ValueError, match="owner and lit"):
+        rep.steady_mask(np.zeros((3, 3)), np.zeros((3, 4)))
+
+
+def test_07_darker_pixels_counts_more_than_16_steps_of_the_displayed_image_and_only_darker():
+    ref_s = np.full((1, 5, 3), 0.8)
+    test_s = ref_s.copy()
+    test_s[0, 0, 1] -= 20 / 255  # darker in one channel by 20 steps: counted
+    test_s[0, 1, :] -= 10 / 255  # darker by 10 steps: not counted
+    test_s[0, 2, :] += 40 / 255  # brighter: not counted
+    test_s[0, 3, 2] -= 17 / 255  # darker by 17 steps: counted
+    ref, test = srgb_to_linear(ref_s), srgb_to_linear(test_s)
+    assert rep.darker_pixels(test, ref) == 2
+    mask = np.array([[True, True, True, False, True]])
+    assert rep.darker_pixels(test, ref, mask) == 1
+    assert rep.darker_pixels(ref, ref) == 0
+
+
+def test_08_face_owner_maps_face_ids_to_their_mesh():
+    ids = np.array([[0, 1, 2], [4, -1, 5]])
+    assert rep.face_owner([2, 3, 1], ids).tolist() == [[0, 0, 1], [1, -1, 2]]
+
+
+def test_09_lit_lights_sets_a_bit_where_a_light_reaches_the_seen_point():
+    floor = quad("floor", [[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], 0)
+    roof = quad("roof", [[-9, -9, 3], [-9, 9, 3], [9, 9, 3], [9, -9, 3]], 0)  # faces down
+    lights = [
+        {"type": "point", "position": [0, 0, 2], "intensity": 1.0},  # above the floor
+        {"type": "point", "position": [0, 0, 4], "intensity": 1.0},  # above the roof
+        {"type": "point", "position": [0, 0, -1], "intensity": 1.0},  # below the floor
+    ]
+    data = scene_json(
+        camera_json([0, -1, 2.5], [0, 0, 0], [0, 0, 1], 40, 12, 9),
+        [material_json("m", [0.5, 0.5, 0.5], 0.2, 0.8, 0.0, 10.0)],
+        [floor, roof],
+        lights,
+        [0, 0, 0],
+        [0.1, 0.1, 0.1],
+        1,
+    )
+    scene = load_scene(data)
+    ids = render(scene, "C").polygon_ids
+    assert (ids == 0).all(), "every pixel sees the floor"
+    lit = benchmark.lit_lights(scene, ids)
+    assert (lit == 0b001).all(), np.unique(lit)  # the roof hides light 1; light 2 is below
+
+
+# ---------------------------------------------------------------- the targets
+
+
+def dense_row(scene, polygons, us, cpu=1.0, peak=100.0, python="py", numpy="1.26.4", alg="C"):
+    return {
+        "scene": scene,
+        "polygons": polygons,
+        "us_per_ray": us,
+        "cpu_seconds": cpu,
+        "seconds": cpu * 2,
+        "peak_rss_mb": peak,
+        "python": python,
+        "numpy": numpy,
+        "algorithm": alg,
+        "image": "640x480",
+        "rays": 1000,
+    }
+
+
+def test_10_dense_targets_judge_growth_time_memory_and_numpy():
+    res = {
+        "python": "py",
+        "dense": [
+            dense_row("cornell", 18, 2.0),
+            dense_row("scan 70000", 69313, 7.0, cpu=16.0, peak=500.0),
+            dense_row("scan 1000000", 1002253, 20.0, cpu=40.0, peak=2100.0),
+            dense_row("scan 1000000", 1002253, 20.0, cpu=42.0, python="np2", numpy="2.1"),
+            dense_row("cornell", 18, 50.0, alg="A"),  # A's rows do not enter C's targets
+        ],
+    }
+    growth, seconds, mem70, mem1m, np2 = rep.dense_targets(res)
+    assert growth["met"] is True and growth["measured"].startswith("3.5x")
+    assert seconds["met"] is False and "16.0 processor s" in seconds["measured"]
+    assert mem70["met"] is True and mem1m["met"] is False
+    assert np2["met"] is True and "1.05x on scan 1000000" in np2["measured"]
+    res["dense"][3]["cpu_seconds"] = 45.0
+    assert rep.dense_targets(res)[-1]["met"] is False
+    assert rep.dense_targets({"python": "py", "dense": []})[0]["met"] is None
+
+
+def test_11_worker_targets_need_the_speed_and_the_same_pixels():
+    w = {"one_worker_seconds": 10.0, "two_workers_seconds": 5.5, "speedup": 1.82}
+    res = {"workers": dict(w, scene="s", same_pixels=True)}
+    local, f12, dask = rep.worker_targets(res)
+    assert local["met"] is True and f12["met"] is None and dask["met"] is None
+    res["workers"]["same_pixels"] = False
+    assert rep.worker_targets(res)[0]["met"] is False
+    res["dask"] = {"dask_seconds": 6.0, "local_seconds": 5.0, "ratio": 1.2, "same_pixels": True}
+    assert rep.worker_targets(res)[2]["met"] is True
+    res["dask"]["ratio"] = 1.21
+    assert rep.worker_targets(res)[2]["met"] is False
+    res["blender"] = {"error": "no bpy"}
+    assert rep.worker_targets(res)[1]["met"] is False
+
+
+def coherence_row(scene, a, b4, b2, bad8, err3, err8):
+    seconds = {"A": a, "B2": b2, "B3": 1.0, "B4": b4, "Bad8": bad8}
+    return {"scene": scene, "seconds": seconds, "max_error": {"B3": err3, "Bad8": err8}}
+
+
+def test_12_coherence_targets_must_hold_on_every_scene_and_name_the_failures():
+    rows = [coherence_row("one", 7.0, 2.0, 3.0, 1.0, 0.3, 0.1)]
+    res = {"coherence": rows}
+    speed, error, faster = rep.coherence_targets(res)
+    assert speed["met"] and error["met"] and faster["met"], (speed, error, faster)
+    rows.append(coherence_row("two", 6.0, 2.0, 1.0, 1.5, 0.1, 0.2))
+    speed, error, faster = rep.coherence_targets(res)
+    assert not speed["met"] and "two" in speed["note"] and "one" not in speed["note"]
+    assert not error["met"] and not faster["met"]
+    assert "two 3.00x" in speed["measured"]
+
+
+def test_13_speckle_targets_count_primary_rays_and_dark_pixels():
+    s = {"c_primary": 300, "d_primary": 100, "darker_steady": 0, "darker_all": 7}
+    s.update(steady_pixels=1000, image="640x480")
+    rays, dark = rep.speckle_targets({"speckle": s})
+    assert rays["met"] is True and dark["met"] is True
+    s.update(d_primary=101, darker_steady=1)
+    rays, dark = rep.speckle_targets({"speckle": s})
+    assert rays["met"] is False and dark["met"] is False
+
+
+def test_14_all_targets_follow_the_sections_run_and_mark_a_quick_run():
+    res = {"sections": ["speckle"], "quick": True, "speckle": {"error": "boom"}}
+    out = rep.all_targets(res)
+    assert len(out) == 2 and all(v["met"] is False for v in out)
+    assert all("quick run" in v["note"] for v in out)
+    assert rep.all_targets({"sections": ["memory"], "quick": False}) == []
+
+
+# ---------------------------------------------------------------- Markdown, sections, the script
+
+
+def test_15_table_and_markdown():
+    assert rep.table(["a", "b"], [[1, "x"]]) == ["| a | b |", "|---|---|", "| 1 | x |"]
+    res = {
+        "quick": False,
+        "machine": "m",
+        "load_at_start": [0.1],
+        "sections": ["speckle"],
+        "speckle": {
+            "image": "640x480",
+            "c_primary": 3,
+            "d_primary": 1,
+            "c_rays": 9,
+            "d_rays": 4,
+            "darker_all": 2,
+            "darker_steady": 0,
+            "steady_pixels": 5,
+        },
+    }
+    res["targets"] = rep.all_targets(res)
+    md = rep.markdown(res)
+    assert "## Targets" in md and "## B over the octree" in md
+    assert (
+        "- D n=4 primary rays on the 70k scan at 640x480 <= 1/3 of C's: 1 / 3 = 0.333 (met)" in md
+    )
+    assert "## Dense meshes" not in md and "## Worker processes" not in md
+
+
+def test_16_sections_default_leaves_the_optional_ones_out_and_refuses_unknown_names():
+    default = benchmark.sections()
+    assert "blender" not in default and "dask" not in default and "dense" in default
+    assert benchmark.sections(["workers", "dense"], ["dask"]) == ("dense", "workers", "dask")
+    with pytest.raises(ValueError, match="unknown section bogus"):
+        benchmark.sections(["bogus"])
+
+
+def test_17_the_script_refuses_an_unknown_section_in_one_line(tmp_path):
+    out = subprocess.run(
+        [sys.executable, os.path.join(REPO, "scripts", "benchmark.py"), "--only", "bogus"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert out.returncode == 2
+    assert out.stderr.count("\n") == 1 and "unknown section bogus" in out.stderr
+    assert not list(tmp_path.iterdir()), "nothing written"
+
+
+def test_18_held_out_scenes_are_reproducible_and_not_the_bundled_ones():
+    samples = os.path.join(REPO, "blend_samples")
+    first = benchmark.held_out_scenes(16, 12, samples)
+    again = benchmark.held_out_scenes(16, 12, samples)
+    assert [n for n, _ in first][-1] == "room.json" and len(first) >= 5
+    bundled = set()
+    for name in os.listdir(samples):
+        if name.endswith(".json"):
+            with open(os.path.join(samples, name), encoding="utf-8") as fh:
+                bundled.add(json.dumps(json.load(fh)["meshes"], sort_keys=True))
+    for (name, data), (_, same) in zip(first[:-1], again[:-1], strict=True):
+        assert json.dumps(data) == json.dumps(same), name
+        assert json.dumps(data["meshes"], sort_keys=True) not in bundled, name
+        scene = load_scene(data)
+        assert scene.camera.width == 16 and len(scene.lights) == 2, name
