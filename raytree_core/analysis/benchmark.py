@@ -324,8 +324,26 @@ def held_out_scenes(width, height, scenes_dir):
     return out
 
 
-MEMORY_CHILD = """
-import json, resource, sys, time
+# A child's peak memory is its own mm's high-water mark (VmHWM), not getrusage's ru_maxrss:
+# Linux carries ru_maxrss over fork and exec, so a child of a 200 MB benchmark reported at least
+# 200 MB whatever it rendered. getrusage is the fallback where /proc is missing.
+PEAK_MB = """
+def peak_mb():
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024
+    except OSError:
+        pass
+    import resource
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+"""
+
+MEMORY_CHILD = (
+    PEAK_MB
+    + """
+import json, sys, time
 sys.path.insert(0, {root!r})
 from raytree_core.analysis.scenes import terrain_scene
 from raytree_core import load_scene, render
@@ -333,13 +351,14 @@ scene = load_scene(terrain_scene(1000, {w}, {h}))
 t0 = time.perf_counter()
 r = render(scene, "C")
 s = time.perf_counter() - t0
-print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+print(json.dumps({{"peak_rss_mb": peak_mb(),
                   "seconds": s, "rays": r.stats["rays"]["total"]}}))
 """
+)
 
 
 def bench_memory(quick, log=_quiet):
-    w, h = (960, 540) if quick else (1920, 1080)
+    w, h = (480, 270) if quick else (1920, 1080)
     code = MEMORY_CHILD.format(root=ROOT, w=w, h=h)
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     if out.returncode != 0:
@@ -353,8 +372,10 @@ def bench_memory(quick, log=_quiet):
 
 # ---------------------------------------------------------------- dense meshes, fresh processes
 
-DENSE_CHILD = """
-import json, resource, sys, time
+DENSE_CHILD = (
+    PEAK_MB
+    + """
+import json, sys, time
 sys.path.insert(0, {root!r})
 import numpy as np
 from raytree_core.analysis.scenes import cornell_box, scanned_scene
@@ -364,11 +385,12 @@ scene = load_scene(cornell_box(w, h) if n == 18 else scanned_scene(n, w, h))
 t0, c0 = time.perf_counter(), time.process_time()
 r = render(scene, alg)
 s, c = time.perf_counter() - t0, time.process_time() - c0
-print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+print(json.dumps({{"peak_rss_mb": peak_mb(),
                   "seconds": round(s, 3), "cpu_seconds": round(c, 3),
                   "rays": r.stats["rays"]["total"], "polygons": len(scene.polygons),
                   "numpy": np.__version__, "search": r.stats["search"]}}))
 """
+)
 
 
 def _child(python, code):
@@ -460,52 +482,47 @@ def compare_two(first, second, repeats):
     return min(times[0]), min(times[1]), results
 
 
-def bench_workers(quick, log=_quiet):
-    """C on the 70k scan with 1 and 2 workers, alternately, the best wall time of each (two
-    processes share the work: processor time would not show it)."""
+def _race(quick, first: dict, second: dict):
+    """C on the 70k scan with the render options ``first`` and ``second``, alternately, the
+    best wall time of each (two processes share the work: processor time would not show it);
+    (common entries of the section's result, first seconds, second seconds, first's stats)."""
     w, h = _size(quick)
     scene, _ = scan_scene(70000, w, h)
     one, two, (r1, r2) = compare_two(
-        lambda: _wall(scene, "C", workers=1),
-        lambda: _wall(scene, "C", workers=2),
+        lambda: _wall(scene, "C", **first),
+        lambda: _wall(scene, "C", **second),
         1 if quick else 2,
     )
-    out = {
-        "scene": f"70k scan, C, {w}x{h}",
-        "one_worker_seconds": round(one, 3),
-        "two_workers_seconds": round(two, 3),
-        "speedup": round(one / two, 3),
-        "same_pixels": _same(r1, r2),
-        "same_rays": r1.stats["rays"] == r2.stats["rays"],
-        "worker_processes": r2.stats.get("worker_processes"),
-    }
+    common = {"scene": f"70k scan, C, {w}x{h}", "same_pixels": _same(r1, r2)}
+    common["same_rays"] = r1.stats["rays"] == r2.stats["rays"]
+    return common, one, two, r2.stats
+
+
+def bench_workers(quick, log=_quiet):
+    """C on the 70k scan with 1 and 2 workers."""
+    out, one, two, stats = _race(quick, {"workers": 1}, {"workers": 2})
+    out.update(
+        one_worker_seconds=round(one, 3),
+        two_workers_seconds=round(two, 3),
+        speedup=round(one / two, 3),
+        worker_processes=stats.get("worker_processes"),
+    )
     log(f"workers: {out}")
     return out
 
 
 def bench_dask(quick, log=_quiet):
     """A 2-worker Dask LocalCluster (started first: a cluster's workers are already running)
-    against 2 local workers on the workers section's render, alternately."""
+    against 2 local workers on the workers section's render."""
     try:
         from dask.distributed import LocalCluster
     except ImportError:
         return {"error": "dask.distributed is not installed (pip install -e '.[cluster]')"}
-    w, h = _size(quick)
-    scene, _ = scan_scene(70000, w, h)
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
         address = cluster.scheduler_address
-        local, dask, (r1, r2) = compare_two(
-            lambda: _wall(scene, "C", workers=2),
-            lambda: _wall(scene, "C", scheduler=address),
-            1 if quick else 2,
-        )
-    out = {
-        "scene": f"70k scan, C, {w}x{h}",
-        "local_seconds": round(local, 3),
-        "dask_seconds": round(dask, 3),
-        "ratio": round(dask / local, 3),
-        "same_pixels": _same(r1, r2),
-    }
+        out, local, dask, _ = _race(quick, {"workers": 2}, {"scheduler": address})
+    out.update(local_seconds=round(local, 3), dask_seconds=round(dask, 3))
+    out["ratio"] = round(dask / local, 3)
     log(f"dask: {out}")
     return out
 
@@ -584,8 +601,10 @@ def coherence_row(name, data, repeats):
     scene = load_scene(data)
     seconds = {k: [] for k in VARIANTS}
     images = {}
-    for _ in range(repeats):
+    for k in range(repeats):
         for key, (alg, n) in VARIANTS.items():
+            if k and key == "B3":
+                continue  # only its error is a target's: one render is enough
             s, r = _cpu(scene, alg, n)
             seconds[key].append(s)
             images.setdefault(key, r.image)
@@ -602,7 +621,8 @@ def coherence_row(name, data, repeats):
 def bench_coherence(quick, scenes_dir, log=_quiet):
     """B's speed-up and B-adaptive's error and time on scenes B was never tuned on."""
     rows = []
-    for name, data in held_out_scenes(*_size(quick), scenes_dir):
+    # quick: 80x60, as the section renders every scene five ways
+    for name, data in held_out_scenes(*((80, 60) if quick else (640, 480)), scenes_dir):
         rows.append(coherence_row(name, data, 1 if quick else 2))
         log(f"coherence: {rows[-1]}")
     return rows
@@ -614,7 +634,8 @@ def bench_coherence(quick, scenes_dir, log=_quiet):
 def lit_lights(scene, polygon_ids) -> np.ndarray:
     """Per pixel, a bit per light: set where the light reaches the point the pixel's primary
     ray hits (no opaque polygon on the way, the light on the side the camera sees). The hit is
-    the pixel's ray against its polygon's plane; one batch of shadow rays per light."""
+    the pixel's ray against its polygon's plane; one batch of shadow rays per light. A spot's
+    cone is not looked at (the scenes measured have point lights)."""
     polys, cam = scene.polygons, scene.camera
     index = np.full(int(polys.face_id.max()) + 1, -1, dtype=np.int64)
     index[polys.face_id] = np.arange(len(polys))

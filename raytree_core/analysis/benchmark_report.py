@@ -390,7 +390,7 @@ def _scaling_lines(res) -> list[str]:
 
 
 def _inner_loop_lines(res) -> list[str]:
-    il = res["inner_loop"]
+    il = res["inner"]
     rows = []
     for k in ("brute_force", "octree"):
         v = il[k]
@@ -412,15 +412,21 @@ def _inner_loop_lines(res) -> list[str]:
     return ["", "## Inner loop against the numpy roofline", "", *table(head, rows)]
 
 
+def _sentence(title, d, text) -> list[str]:
+    """A section of one sentence, ``text(d)``, or the error the section met."""
+    lines = ["", f"## {title}", ""]
+    return lines + [f"failed: {d['error']}" if "error" in d else text(d)]
+
+
 def _memory_lines(res) -> list[str]:
-    m = res["memory"]
-    lines = ["", "## Memory", ""]
-    if "error" in m:
-        return lines + [f"failed: {m['error']}"]
-    return lines + [
-        f"C, {m['polygons']} polygons at {m['image']}: peak resident {m['peak_rss_mb']:.0f} "
-        f"MB ({m['seconds']:.1f} s, {m['rays']} rays)."
-    ]
+    return _sentence(
+        "Memory",
+        res["memory"],
+        lambda m: (
+            f"C, {m['polygons']} polygons at {m['image']}: peak resident "
+            f"{m['peak_rss_mb']:.0f} MB ({m['seconds']:.1f} s, {m['rays']} rays)."
+        ),
+    )
 
 
 def _dense_lines(res) -> list[str]:
@@ -501,16 +507,16 @@ def _coherence_lines(res) -> list[str]:
 
 
 def _speckle_lines(res) -> list[str]:
-    s = res["speckle"]
-    lines = ["", "## B over the octree on the 70k scan (D n=4 against C)", ""]
-    if "error" in s:
-        return lines + [f"failed: {s['error']}"]
-    return lines + [
-        f"{s['image']}: primary rays D {s['d_primary']}, C {s['c_primary']}; all rays D "
-        f"{s['d_rays']}, C {s['c_rays']}; pixels darker than C by more than 16/255: "
-        f"{s['darker_all']} in all, {s['darker_steady']} of the {s['steady_pixels']} pixels away "
-        "from silhouettes and shadow edges."
-    ]
+    return _sentence(
+        "B over the octree on the 70k scan (D n=4 against C)",
+        res["speckle"],
+        lambda s: (
+            f"{s['image']}: primary rays D {s['d_primary']}, C {s['c_primary']}; all rays "
+            f"D {s['d_rays']}, C {s['c_rays']}; pixels darker than C by more than 16/255: "
+            f"{s['darker_all']} in all, {s['darker_steady']} of the {s['steady_pixels']} pixels "
+            "away from silhouettes and shadow edges."
+        ),
+    )
 
 
 SECTION_LINES = {

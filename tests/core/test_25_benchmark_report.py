@@ -178,7 +178,8 @@ def test_11_worker_targets_need_the_speed_and_the_same_pixels():
 
 def coherence_row(scene, a, b4, b2, bad8, err3, err8):
     seconds = {"A": a, "B2": b2, "B3": 1.0, "B4": b4, "Bad8": bad8}
-    return {"scene": scene, "seconds": seconds, "max_error": {"B3": err3, "Bad8": err8}}
+    errors = {"B3": err3, "Bad8": err8}
+    return {"scene": scene, "polygons": 5, "image": "8x6", "seconds": seconds, "max_error": errors}
 
 
 def test_12_coherence_targets_must_hold_on_every_scene_and_name_the_failures():
@@ -276,3 +277,67 @@ def test_18_held_out_scenes_are_reproducible_and_not_the_bundled_ones():
         assert json.dumps(data["meshes"], sort_keys=True) not in bundled, name
         scene = load_scene(data)
         assert scene.camera.width == 16 and len(scene.lights) == 2, name
+
+
+def every_section():
+    """A hand-made result of every section, one row each, as benchmark.run shapes them."""
+    row = {"seconds": 1.0, "rays": 10, "image": "8x6", "polygons": 5, "search": "octree"}
+    row["rays_per_second"] = 10.0
+    scenes = [dict(row, scene="s", algorithm=a) for a in "ABCD"]
+    loop = {"pairs": 10, "seconds": 0.1, "pairs_per_second": 100.0, "multiply_adds_per_test": 2}
+    workers = {"scene": "w", "one_worker_seconds": 2.0, "two_workers_seconds": 1.0}
+    workers.update(speedup=2.0, same_pixels=True, worker_processes=2)
+    speckle = {"image": "8x6", "c_primary": 3, "d_primary": 1, "c_rays": 9, "d_rays": 4}
+    speckle.update(darker_all=0, darker_steady=0, steady_pixels=5)
+    return {
+        "quick": False,
+        "machine": "m",
+        "load_at_start": [0.0],
+        "python": "py",
+        "min_polygons": 64,
+        "memory": {
+            "polygons": 1000,
+            "image": "8x6",
+            "peak_rss_mb": 90.0,
+            "seconds": 1.0,
+            "rays": 9,
+        },
+        "inner": {
+            "brute_force": loop,
+            "octree": loop,
+            "roofline": {"elements": 10, "seconds": 0.1, "per_second": 1e3},
+        },
+        "threshold": [
+            {"polygons": 17, "image": "8x6", "brute_seconds": 0.1, "octree_seconds": 0.2}
+        ],
+        "scaling": [dict(row, with_octree=w, us_per_ray=1.0) for w in (True, False)],
+        "scaling_growth": {"octree": 2.0, "brute_force": 90.0},
+        "scenes": scenes,
+        "dense": [dense_row("cornell", 18, 2.0), {"error": "killed", "scene": "scan 70000"}],
+        "workers": workers,
+        "blender": {"error": "no bpy"},
+        "dask": {
+            "scene": "w",
+            "dask_seconds": 1.1,
+            "local_seconds": 1.0,
+            "ratio": 1.1,
+            "same_pixels": True,
+        },
+        "coherence": [coherence_row("one", 7.0, 2.0, 3.0, 1.0, 0.3, 0.1)],
+        "speckle": speckle,
+    }
+
+
+def test_19_markdown_of_every_section():
+    res = every_section()
+    res["sections"] = list(benchmark.SECTIONS)
+    res["targets"] = rep.all_targets(res)
+    res["earlier_targets"] = rep.earlier_targets(res)
+    md = rep.markdown(res)
+    for title in ("Scenes", "Threshold", "Time per ray", "Inner loop", "Memory", "Dense meshes"):
+        assert f"## {title}" in md, title
+    assert "## Image coherence" in md and "## Worker processes" in md
+    assert "failed: killed" in md and "F12 (bpy): failed: no bpy" in md
+    assert "2-worker Dask LocalCluster vs 2 local workers, within 20%: Dask 1.1 s" in md
+    lines = [v for v in md.splitlines() if v.startswith("- ") and v.endswith(")")]
+    assert len(lines) >= len(res["targets"]) + len(res["earlier_targets"])
