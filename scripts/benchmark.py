@@ -101,13 +101,12 @@ def plot_dense(plt, rows, python, out, note=""):
             if rs:
                 images = ", ".join(sorted({r["image"] for r in rs}))
                 what = "octree" if alg == "C" else "brute force"
-                ax.loglog(
-                    [r["polygons"] for r in rs],
-                    [r[key] for r in rs],
-                    style,
-                    label=f"{alg} ({what}), {images}",
-                )
-        title = "Cornell box and scanned-like meshes, depth 2, two lights" + note
+                xs, ys = [r["polygons"] for r in rs], [r[key] for r in rs]
+                ax.loglog(xs, ys, style, label=f"{alg} ({what}), {images}")
+                for x, y in zip(xs, ys, strict=True):  # the values: log axes have few ticks
+                    ax.annotate(f"{y:.3g}", (x, y), textcoords="offset points", xytext=(4, 4))
+        ax.margins(0.12)  # room for the values' labels
+        title = "Cornell box and scans, depth 2, two lights" + note
         _save(fig, ax, os.path.join(out, name), "polygons", label, title)
         plt.close(fig)
         paths.append(name)
