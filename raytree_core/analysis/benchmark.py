@@ -359,11 +359,9 @@ print(json.dumps({{"peak_rss_mb": peak_mb(),
 
 def bench_memory(quick, log=_quiet):
     w, h = (480, 270) if quick else (1920, 1080)
-    code = MEMORY_CHILD.format(root=ROOT, w=w, h=h)
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    if out.returncode != 0:
-        return {"error": out.stderr.strip().splitlines()[-1:]}
-    res = json.loads(out.stdout.strip().splitlines()[-1])
+    res = _child(sys.executable, MEMORY_CHILD.format(root=ROOT, w=w, h=h))
+    if "error" in res:
+        return res
     res["image"] = f"{w}x{h}"
     res["polygons"] = 1000
     log(f"memory: {res}")
@@ -398,7 +396,10 @@ def _child(python, code):
     out = subprocess.run([python, "-c", code], capture_output=True, text=True)
     if out.returncode != 0:
         return {"error": " ".join(out.stderr.strip().splitlines()[-1:]) or f"exit {out.returncode}"}
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    for line in reversed(out.stdout.strip().splitlines()):  # bpy may print after it
+        if line.startswith("{"):
+            return json.loads(line)
+    return {"error": "the child printed no result"}
 
 
 def _dense_run(python, n, size, alg="C"):
