@@ -587,11 +587,14 @@ VARIANTS = {
     "B4": ("B", 4),
     "Bad8": ("B-adaptive", 8),
 }
+# Render options of every B-based render of the coherence and speckle sections (empty: the
+# defaults); where a way of B's coherence is an option rather than the default, it goes here.
+B_OPTIONS: dict = {}
 
 
 def _cpu(scene, algorithm, mesh):
     c0 = time.process_time()
-    r = render(scene, algorithm, mesh=mesh)
+    r = render(scene, algorithm, mesh=mesh, **(B_OPTIONS if algorithm != "A" else {}))
     return time.process_time() - c0, r
 
 
@@ -667,7 +670,7 @@ def bench_speckle(quick, log=_quiet):
     w, h = _size(quick)
     scene, faces = scan_scene(70000, w, h)
     c = render(scene, "C")
-    d = render(scene, "D", mesh=4)
+    d = render(scene, "D", mesh=4, **B_OPTIONS)
     steady = report.MASK(report.face_owner(faces, c.polygon_ids), lit_lights(scene, c.polygon_ids))
     out = {
         "image": f"{w}x{h}",
