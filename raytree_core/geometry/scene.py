@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SceneError, shown
+from ..shading.emission import emission_lights, use_emission_lights
 from ..shading.lights import Light
 from .camera import Camera
 from .polygons import Polygons
@@ -86,6 +87,7 @@ class Materials:
     mirror: np.ndarray | None = None  # (M, 3) perfect-mirror reflectance
     glass: np.ndarray | None = None  # (M, 3) Fresnel glass weight (tint), refracting with ior
     transparent: np.ndarray | None = None  # (M,) Transparent BSDF weight (passes shadow light)
+    emission: np.ndarray | None = None  # (M, 3) emitted radiance, both models (emission.py)
 
     def __len__(self) -> int:
         return len(self.names)
@@ -280,7 +282,7 @@ def _parse_materials(data: Any) -> Materials:
     if not data:
         # A scene without materials still renders: one neutral grey, documented in scene-format.
         data = [{"name": "default"}]
-    names, rows, calibrated = [], [], []
+    names, rows, calibrated, emission = [], [], [], []
     for i, m in enumerate(data):
         w = f"materials[{i}]"
         if not isinstance(m, dict):
@@ -299,6 +301,8 @@ def _parse_materials(data: Any) -> Materials:
             )
         )
         calibrated.append(_calibrated_material(m, w, rows[-1]))
+        glow = m.get("emission", [0, 0, 0])  # emitted radiance (shading/emission.py)
+        emission.append(_vector(glow, f"{w}.emission", lo=0, hi=RADIANCE_LIMIT))
     cols = list(zip(*rows, strict=True))
     cal = list(zip(*calibrated, strict=True))
     return Materials(
@@ -314,6 +318,7 @@ def _parse_materials(data: Any) -> Materials:
         mirror=np.array(cal[1], dtype=np.float64).reshape(-1, 3),
         glass=np.array(cal[2], dtype=np.float64).reshape(-1, 3),
         transparent=np.array(cal[3], dtype=np.float64),
+        emission=np.array(emission, dtype=np.float64).reshape(-1, 3),
     )
 
 
@@ -633,6 +638,7 @@ def _build(data: Any, name: str) -> Scene:
     # The guard of the paper's 1/D (raytree.py): by default a child's colour is divided by
     # max(D, 1 scene unit), so that the division attenuates and never amplifies.
     min_distance = _number(data.get("min_distance", 1.0), "min_distance", lo=MIN_DISTANCE_MIN)
+    lights += emission_lights(polygons, materials, use_emission_lights(data), warnings)
     return Scene(
         camera=camera,
         polygons=polygons,

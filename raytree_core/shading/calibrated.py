@@ -49,6 +49,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .emission import add_emission
 from .lights import toward_lights
 from .model import Branches
 from .paper import light_through
@@ -102,7 +103,7 @@ def local_radiance(scene, hits, stats, search, monitor=None):
     m = scene.materials
     mat = hits.material
     albedo = m.albedo[mat]
-    C = albedo * scene.ambient
+    C = add_emission(albedo * scene.ambient, scene, mat)
     lit_bits = np.zeros(len(mat), dtype=np.int64)
     shadow_t = m.transparent[scene.polygons.material]
     P = hits.point

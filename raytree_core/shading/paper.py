@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.rays import Rays
+from .emission import add_emission
 from .lights import toward_lights
 from .model import Branches
 
@@ -83,7 +84,7 @@ def local_colour(scene, hits, stats, search, monitor=None):
     mat = hits.material
     color = m.color[mat]
     ka, kd, ks, shin = m.ka[mat], m.kd[mat], m.ks[mat], m.shininess[mat]
-    C = ka[:, None] * scene.ambient * color
+    C = add_emission(ka[:, None] * scene.ambient * color, scene, mat)
     lit_bits = np.zeros(len(mat), dtype=np.int64)
     kt_poly = m.kt[scene.polygons.material]
     P, N, V = hits.point, hits.normal, hits.view
