@@ -132,9 +132,39 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         ],
         default="PAPER",
     )
+    glass_depth: BoolProperty(
+        name="Depth for Glass",
+        default=True,
+        description="Render a scene with glass (a material that refracts) at tree depth 3 at "
+        "least: entering and leaving glass takes 3 levels, and at depth 2 glass renders black",
+    )
+    world_source: EnumProperty(
+        name="World",
+        items=[
+            (
+                "WORLD",
+                "World",
+                "The world's Background colour x strength is the background and the ambient "
+                "light, as Blender shows it (a scene without a world uses the colours below)",
+            ),
+            (
+                "CUSTOM",
+                "Custom",
+                "The paper's own Ambient and Background colours below (the paper's shading; "
+                "the calibrated shading always uses the world, as Cycles does)",
+            ),
+        ],
+        default="WORLD",
+    )
     ambient: _colour((0.1, 0.1, 0.1), "Ambient", "The paper's ambient light Ia (linear RGB)")
     background: _colour(
         (0.0, 0.0, 0.0), "Background", "Colour of pixels where no polygon is seen (linear RGB)"
+    )
+    emission_lights: BoolProperty(
+        name="Emitters Light the Scene",
+        default=False,
+        description="Each emissive polygon also lights the scene as the paper's flap (one per "
+        "side, with the power Cycles gives it); off: emitters are seen but light nothing",
     )
     compare_dir: StringProperty(
         name="Report Folder",

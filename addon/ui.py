@@ -6,7 +6,7 @@ import bpy
 
 from . import engine, jobs
 from .core import table
-from .export import material_to_paper
+from .export import GLASS_DEPTH, calibrated_material, material_to_paper, refracts
 from .mesh_compare import last_comparison
 from .props import label
 from .registration import classes_factory
@@ -36,17 +36,56 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         # Always active: the B buttons below use it whatever F12's algorithm is.
         col.prop(s, "mesh", text="Mesh Size (B)")
         col.prop(s, "max_depth")
+        col.prop(s, "glass_depth")
+        _glass_line(col, s)
         col.prop(s, "visibility")
         col.prop(s, "shading")
         col.prop(s, "workers")
-        col.prop(s, "ambient")
-        col.prop(s, "background")
+        _world_rows(col, s, context.scene)
+        col.prop(s, "emission_lights")
         r = context.scene.render
         pct = r.resolution_percentage
         col.label(
             text=f"{r.resolution_x * pct // 100} x {r.resolution_y * pct // 100} px (Format)",
             icon="IMAGE_DATA",
         )
+
+
+# The panel's glass check reads at most this many materials (it runs at every redraw).
+GLASS_CHECK_MATERIALS = 256
+
+
+def _has_glass():
+    """Whether a used material of the file refracts (export.refracts), in either mapping."""
+    for mat in list(bpy.data.materials)[:GLASS_CHECK_MATERIALS]:
+        if mat.users and (
+            refracts(material_to_paper(mat, [])) or refracts(calibrated_material(mat, []))
+        ):
+            return True
+    return False
+
+
+def _glass_line(col, s):
+    """What the depth does to glass (export._raise_depth_for_glass): said where it matters."""
+    if s.max_depth >= GLASS_DEPTH or not _has_glass():
+        return
+    if s.glass_depth:
+        col.label(text=f"Glass: rendered at depth {GLASS_DEPTH} (in and out)", icon="INFO")
+    else:
+        col.label(text=f"Glass renders black below depth {GLASS_DEPTH}", icon="ERROR")
+
+
+def _world_rows(col, s, scene):
+    """The World choice, and the paper's own colours where they are used."""
+    col.prop(s, "world_source")
+    custom = s.world_source == "CUSTOM"
+    if not custom and scene.world is None:
+        col.label(text="No world in the scene: these colours", icon="INFO")
+    if custom or scene.world is None:
+        col.prop(s, "ambient")
+        col.prop(s, "background")
+    if custom and s.shading == "CALIBRATED":
+        col.label(text="Calibrated shading uses the world", icon="INFO")
 
 
 class RayTreeRenderSubPanel(RayTreePanel):

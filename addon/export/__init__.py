@@ -24,7 +24,7 @@ from ..mapping import (
 )
 from .camera import export_camera
 from .libraries import missing_library_warnings
-from .lights import calibrated_light, light_entry, world_radiance
+from .lights import calibrated_light, light_entry, material_emission, world_radiance
 from .materials import DEFAULT_MATERIAL_NAME, MaterialTable, calibrated_material, material_to_paper
 from .meshes import GEOMETRY_TYPES, MeshReader
 
@@ -42,8 +42,11 @@ __all__ = [
     "calibrated_material",
     "camera_fov_and_shift",
     "export_scene",
+    "GLASS_DEPTH",
     "lamp_intensity",
+    "material_emission",
     "material_to_paper",
+    "refracts",
     "principled_to_paper",
     "world_radiance",
 ]
@@ -58,6 +61,7 @@ class ExportContext:
     warnings: list = field(default_factory=list)
     materials: MaterialTable = None
     reader: MeshReader = None
+    world: list = None  # the world's radiance, read once (its warning said once)
 
     def __post_init__(self):
         self.materials = MaterialTable(self.warnings)
@@ -66,6 +70,11 @@ class ExportContext:
     @property
     def scene(self):
         return self.depsgraph.scene
+
+    def world_radiance(self):
+        if self.world is None:
+            self.world = world_radiance(self.scene, self.warnings)
+        return list(self.world)
 
     def sphere(self):
         """(centre, radius) around the meshes read so far (a sun's distance is in radii)."""
@@ -86,14 +95,67 @@ def calibrated_keys(data, sources, lamp_objects, sun_distance, warnings=None):
     return data
 
 
+# Entering and leaving a glass object takes three levels of the ray tree (the primary hit,
+# the ray inside, the ray out); at depth 2 the ray inside is the last and glass renders black.
+GLASS_DEPTH = 3
+
+
+def refracts(entry):
+    """Whether a contract material is glass: it transmits and bends light (the paper's kt with an
+    ior other than 1, or the calibrated glass weight), so that a glass object needs GLASS_DEPTH
+    levels to be seen through. A straight-through (alpha, Transparent BSDF) material is most
+    often a single sheet (a leaf, a window pane), seen through at depth 2: left as it is."""
+    paper = entry.get("kt", 0) > 0 and entry.get("ior", 1.0) != 1.0
+    return bool(paper or any(g > 0 for g in entry.get("glass", ())))
+
+
+def _raise_depth_for_glass(ctx, data):
+    """The panel's "Depth for Glass" (default on): a scene whose materials transmit renders at
+    GLASS_DEPTH levels at least, and says so."""
+    settings = ctx.scene.raytree
+    depth = data["max_depth"]
+    if depth >= GLASS_DEPTH or not any(refracts(e) for e in data["materials"]):
+        return
+    if getattr(settings, "glass_depth", True):
+        data["max_depth"] = GLASS_DEPTH
+        ctx.warnings.append(
+            f"tree depth {depth} raised to {GLASS_DEPTH} for glass (entering and leaving it "
+            "takes 3 levels; the panel's Depth for Glass)"
+        )
+    else:
+        ctx.warnings.append(
+            f"tree depth {depth}: glass renders black (seeing through it takes "
+            f"{GLASS_DEPTH} levels)"
+        )
+
+
+def _world_or_custom(ctx):
+    """(background, ambient): the world's radiance (the panel's World "World", the default, as
+    Blender shows it), or the paper's own colours ("Custom", and a scene without a world,
+    which offers no light to take)."""
+    settings = ctx.scene.raytree
+    if getattr(settings, "world_source", "WORLD") == "CUSTOM" or ctx.scene.world is None:
+        return [float(c) for c in settings.background], [float(c) for c in settings.ambient]
+    return ctx.world_radiance(), ctx.world_radiance()
+
+
+def _add_emission(ctx, data):
+    """Each emissive material's ``emission`` (and the option to light with it)."""
+    for entry, mat in zip(data["materials"], ctx.materials.sources, strict=True):
+        entry.update(material_emission(mat, ctx.warnings))
+    if getattr(ctx.scene.raytree, "emission_lights", False):
+        data["emission_lights"] = True
+
+
 def _scene_dict(ctx, camera, lights):
     settings = ctx.scene.raytree
+    background, ambient = _world_or_custom(ctx)
     return {
         "format": "raytree-scene",
         "version": 1,
         "camera": camera,
-        "background": [float(c) for c in settings.background],
-        "ambient": [float(c) for c in settings.ambient],
+        "background": background,
+        "ambient": ambient,
         "max_depth": int(settings.max_depth),
         "visibility": "paper" if settings.visibility == "PAPER" else "nearest",
         "materials": ctx.materials.entries,
@@ -108,7 +170,7 @@ def _make_calibrated(ctx, data, radius):
     calibrated_keys(data, sources, lamp_objects, SUN_DISTANCE_RADII * radius, ctx.warnings)
     # Cycles' world lights the scene and is seen where nothing is: the calibrated ambient
     # and background are its radiance, not the paper's settings.
-    data["ambient"] = data["background"] = world_radiance(ctx.scene, ctx.warnings)
+    data["ambient"], data["background"] = ctx.world_radiance(), ctx.world_radiance()
     data["shading"] = "calibrated"
 
 
@@ -136,4 +198,6 @@ def export_scene(depsgraph, warnings=None, shading=None, camera=None):
         shading = str(getattr(ctx.scene.raytree, "shading", "PAPER")).lower()
     if shading == "calibrated":
         _make_calibrated(ctx, data, sphere[1])
+    _add_emission(ctx, data)
+    _raise_depth_for_glass(ctx, data)
     return data

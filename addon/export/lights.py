@@ -19,10 +19,13 @@ from ..mapping import (
     lamp_color,
     lamp_intensity,
     lamp_power,
+    mix_weights,
     sun_position,
     sun_power_w,
     unit,
 )
+from .materials import MAX_NODE_DEPTH
+from .materials import _surface_node as surface_node
 
 
 def _power(light):
@@ -150,3 +153,69 @@ def world_radiance(scene, warnings):
     if world.node_tree is not None and uses_nodes:
         return _background_radiance(world, world.node_tree, warnings)
     return [float(c) for c in world.color]
+
+
+# ---------------------------------------------------------------- emission
+# An emissive surface is seen by every ray in both models and, with the panel's "Emitters Light
+# the Scene", lights it as the paper's flaps (raytree_core/shading/emission.py).
+
+EMISSION_SOCKETS = {
+    # node: (colour socket names, strength socket names); Blender 4.0 renamed Principled's
+    "ShaderNodeEmission": (("Color",), ("Strength",)),
+    "ShaderNodeBsdfPrincipled": (("Emission Color", "Emission"), ("Emission Strength",)),
+}
+
+
+def _emitted(node, mat_name, warnings):
+    """Colour x strength of an Emission shader or of a Principled BSDF's emission (RGB)."""
+    colours, strengths = EMISSION_SOCKETS[node.bl_idname]
+    colour = next((node.inputs[n] for n in colours if node.inputs.get(n) is not None), None)
+    strength = next((node.inputs[n] for n in strengths if node.inputs.get(n) is not None), None)
+    if colour is None or strength is None:
+        return np.zeros(3)
+    value = np.array(colour.default_value[:3], dtype=np.float64) * float(strength.default_value)
+    if value.any() and (colour.is_linked or strength.is_linked):
+        warnings.append(
+            f"material '{mat_name}': its emission is driven by a node link; RayTree uses the "
+            "sockets' own colour and strength"
+        )
+    return value
+
+
+def _emission_of(node, weight, mat_name, warnings, depth=0):
+    """weight x the emission of the shader ``node``, through Mix and Add Shaders."""
+    kind = node.bl_idname
+    if kind in EMISSION_SOCKETS:
+        return weight * _emitted(node, mat_name, warnings)
+    total = np.zeros(3)
+    if kind not in ("ShaderNodeMixShader", "ShaderNodeAddShader") or depth > MAX_NODE_DEPTH:
+        return total
+    if kind == "ShaderNodeMixShader":
+        fac = node.inputs[0]
+        parts = zip(node.inputs[1:3], mix_weights(kind, float(fac.default_value)), strict=True)
+    else:
+        parts = zip(node.inputs[0:2], mix_weights(kind), strict=True)
+    for sock, w in parts:
+        if sock.is_linked and w > 0:
+            total += _emission_of(
+                sock.links[0].from_node, weight * w, mat_name, warnings, depth + 1
+            )
+    return total
+
+
+def material_emission(mat, warnings):
+    """The contract's emission keys of a Blender material (None: Blender's default surface):
+    ``{"emission": [r, g, b]}`` (Emission colour x strength) where it emits, else {}. A surface
+    that is an Emission shader alone neither diffuses nor reflects: its paper coefficients
+    are zero, as Cycles renders it (unless the material's RayTree override is on)."""
+    surface = surface_node(mat)
+    if surface is None:
+        return {}
+    value = _emission_of(surface, 1.0, mat.name, warnings)
+    if not value.any():
+        return {}
+    keys = {"emission": value.tolist()}
+    settings = getattr(mat, "raytree", None)
+    if surface.bl_idname == "ShaderNodeEmission" and not (settings and settings.use_override):
+        keys.update(ka=0.0, kd=0.0, ks=0.0, kt=0.0)
+    return keys

@@ -164,7 +164,7 @@ def _bsdf_closures(node, weight, acc, warnings, mat_name):
             float(_value(node, "Alpha", default=1.0)),
             _value(node, "IOR", default=1.45),
         )
-    else:
+    elif kind != "ShaderNodeEmission":  # emission: export/lights.py material_emission
         warnings.append(f"material '{mat_name}': {node.bl_idname} is not in the calibrated model")
 
 

@@ -22,8 +22,11 @@ A rectangle (four corners at right angles) is its own flap. Any other polygon be
 rectangle of the same area, centred at its centroid, with the proportions of its extent along
 its longest edge and across it, and a warning says how many per material.
 
-The flap lies in the polygon's plane: the polygon's own points see it edge-on (N.L = 0) and are
-not lit by it, and a shadow ray toward it ends on the polygon, which therefore never shadows it.
+Each flap lies a hair (FLAP_OFFSET of the polygon's size and coordinates, far above their
+rounding) in front of the side it lights: a shadow ray toward it ends before the polygon, which
+therefore never shadows its own light, and the polygon's own points lie behind the flap, which
+lights nothing behind it (a flap in the polygon's plane would meet both at the rounding's
+mercy).
 """
 
 from __future__ import annotations
@@ -37,6 +40,8 @@ from .lights import Light
 REFERENCE_POWER_W = 1000.0
 # Four corners whose edges meet at |cos| below this are a rectangle (a flap as it is).
 RIGHT_ANGLE_COS = 1e-6
+# How far in front of its polygon a flap lies, relative to the polygon's size and coordinates.
+FLAP_OFFSET = 1e-6
 # More emitters than this: each is two lights, and the render time grows with every one.
 MANY_EMITTERS = 64
 
@@ -81,9 +86,11 @@ def _flaps(corners, normal, L):
     """The two flaps (front and back) of one emissive polygon of radiance L (RGB)."""
     centre, up, size, exact = _rectangle(corners, normal)
     area = size[0] * size[1]
+    offset = FLAP_OFFSET * (max(size) + np.abs(corners).max())
     lights = []
     for side in (normal, -normal):
-        light = Light.flap(centre, L * (4 * np.pi * area / REFERENCE_POWER_W), side, up, size)
+        position = centre + offset * side
+        light = Light.flap(position, L * (4 * np.pi * area / REFERENCE_POWER_W), side, up, size)
         light.power = L * (np.pi * area)
         lights.append(light)
     return lights, exact

@@ -1335,5 +1335,122 @@ def check_comparison_process_cancels_again_and_again():
     assert [m[0] for m in images] == ["image"] * 3 and images[0][3].shape == (48, 64, 3)
 
 
+# ---------------------------------------------------------------- world, glass, emission
+
+
+def _emission_material(name, color, strength):
+    """A node material whose Surface is an Emission shader alone."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    nodes, links = mat.node_tree.nodes, mat.node_tree.links
+    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    node = nodes.new("ShaderNodeEmission")
+    node.inputs["Color"].default_value = (*color, 1.0)
+    node.inputs["Strength"].default_value = strength
+    links.new(node.outputs["Emission"], out.inputs["Surface"])
+    return mat
+
+
+def _grey_world(value, strength):
+    world = bpy.data.worlds.new("Grey")
+    world.color = (value, value, value)
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
+    bg = next(n for n in world.node_tree.nodes if n.bl_idname == "ShaderNodeBackground")
+    bg.inputs["Color"].default_value = (value, value, value, 1.0)
+    bg.inputs["Strength"].default_value = strength
+    bpy.context.scene.world = world
+    return value * strength
+
+
+def _near(values, expected, tol=1e-6):
+    return len(values) == len(expected) and all(
+        abs(a - b) <= tol for a, b in zip(values, expected, strict=True)
+    )
+
+
+def check_world_is_background_and_ambient_unless_custom():
+    room()
+    bpy.data.objects.remove(bpy.data.objects["back"])  # the sky is seen behind the room
+    scene = bpy.context.scene
+    scene.raytree.background = (0.3, 0.0, 0.0)
+    # no world: the panel's colours, as before
+    data = exported()
+    assert _near(data["background"], [0.3, 0.0, 0.0]) and data["ambient"][0] > 0.09, data
+    radiance = _grey_world(0.2, 1.5)
+    data = exported()
+    assert _near(data["background"], [radiance] * 3), data["background"]
+    assert _near(data["ambient"], [radiance] * 3), data["ambient"]
+    # where no polygon is seen the image is the world's colour (the sky above the room)
+    result = core.render(core.load_scene(data), "A")
+    assert (result.polygon_ids < 0).any()
+    assert np.allclose(result.image[result.polygon_ids < 0], radiance, rtol=1e-6)
+    scene.raytree.world_source = "CUSTOM"
+    assert _near(exported()["background"], [0.3, 0.0, 0.0])
+    scene.raytree.shading = "CALIBRATED"
+    # the calibrated model takes Cycles' world whatever the choice
+    assert _near(exported()["background"], [radiance] * 3)
+
+
+def check_glass_gets_the_depth_it_needs_to_be_seen_through():
+    glass = principled("glass", **{"Transmission Weight|Transmission": 1.0, "IOR": 1.5})
+    v, f = cube_data(1.0)
+    add_mesh("glass cube", v, f, location=(0, 0, 1), materials=[glass])
+    quad("floor", 8, (0, 0, 0), materials=[principled("white")])
+    add_camera()
+    add_light("POINT", "Lamp", location=(1.5, -2.5, 4.0), energy=800.0)
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = W, H
+    scene.raytree.max_depth = 2
+    warnings = []
+    data = exported(warnings)
+    assert data["max_depth"] == 3 and any("raised to 3" in w for w in warnings), warnings
+    # seen through the cube (entering and leaving it), the lit floor: not black
+    result = core.render(core.load_scene(data), "A")
+    cube = np.isin(result.polygon_ids, np.arange(6))
+    assert cube.any() and result.image[cube].max() > 0.05
+    scene.raytree.glass_depth = False
+    warnings = []
+    assert exported(warnings)["max_depth"] == 2
+    assert any("glass renders black" in w for w in warnings), warnings
+    scene.raytree.max_depth = 4
+    assert exported()["max_depth"] == 4
+
+
+def check_emission_is_exported_seen_and_lights_on_request():
+    panel_mat = _emission_material("panel", (1.0, 0.5, 0.25), 4.0)
+    glow = principled("glow", **{"Emission Color|Emission": (0.2, 0.4, 0.6, 1.0)})
+    glow.node_tree.nodes["Principled BSDF"].inputs["Emission Strength"].default_value = 2.0
+    quad("floor", 8, (0, 0, 0), materials=[principled("white")])
+    quad("panel", 1.0, (0, 0, 2.2), rotation=(math.pi, 0, 0), materials=[panel_mat])
+    quad("glow", 1.0, (0, 2.0, 1.0), rotation=(math.pi / 2, 0, 0), materials=[glow])
+    add_camera(location=(0, -6, 1.2), target=(0, 0, 1.0))
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = W, H
+    scene.raytree.ambient = (0.0, 0.0, 0.0)  # no world: the panel's ambient
+    warnings = []
+    data = exported(warnings)
+    mats = {m["name"]: m for m in data["materials"]}
+    assert _near(mats["panel"]["emission"], [4.0, 2.0, 1.0])
+    assert mats["panel"]["kd"] == 0 and mats["panel"]["ka"] == 0  # an Emission shader alone
+    assert _near(mats["glow"]["emission"], [0.4, 0.8, 1.2], 1e-5)
+    assert "emission" not in mats["white"]
+    s = core.load_scene(data)
+    assert s.lights == [] and sum("lights nothing" in w for w in s.warnings) == 2
+    result = core.render(s, "A")
+    panel = result.polygon_ids == 1
+    assert panel.any() and np.allclose(result.image[panel], [4.0, 2.0, 1.0], rtol=1e-5)
+    scene.raytree.emission_lights = True
+    data = exported()
+    assert data["emission_lights"] is True
+    s = core.load_scene(data)
+    assert len(s.lights) == 4  # two emissive quads, a flap per side each
+    lit = core.render(s, "A")
+    floor = lit.polygon_ids == 0
+    # (without the option the floor shows the emitters only in its faint mirror term, ks 0.02)
+    assert floor.any() and lit.image[floor].mean() > 2 * result.image[floor].mean()
+
+
 # Every check_ function of this module, by name (the lanes run them one by one).
 CHECKS = {name: fn for name, fn in sorted(globals().items()) if name.startswith("check_")}

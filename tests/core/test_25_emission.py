@@ -81,7 +81,7 @@ def test_04_a_flap_per_side_with_the_power_of_a_lambertian_emitter():
     for lt in s.lights:
         assert np.allclose(lt.power, np.pi * np.array(GLOW) * 1.0)
         assert np.allclose(lt.size, [1.0, 1.0])
-        assert np.allclose(lt.position, [0, 0, 3])
+        assert np.allclose(lt.position, [0, 0, 3], atol=1e-5)  # a hair in front of it
     assert not any("lights nothing" in w for w in s.warnings)
 
 
