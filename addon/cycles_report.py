@@ -117,7 +117,44 @@ def compare_images(reference, cycles_runs, raytree_runs):
     return mask
 
 
-def _targets(cycles_runs, cal_a):
+# Two errors within this factor of each other are a tie: Cycles' error at RayTree's time is
+# interpolated along a noisy curve, and RayTree's own time varies from run to run.
+TIE_FACTOR = 1.1
+
+
+def verdict(err, cycles_err):
+    """Who is lower at the same time: "RayTree lower", "Cycles lower", "tie" (within
+    TIE_FACTOR), or "no Cycles image yet" (nothing to compare with: no winner)."""
+    if cycles_err is None:
+        return "no Cycles image yet"
+    lo, hi = sorted((err, cycles_err))
+    if hi <= lo * TIE_FACTOR:
+        return "tie"
+    return "RayTree lower" if err < cycles_err else "Cycles lower"
+
+
+def run_comparisons(cycles_runs, raytree_runs):
+    """For each RayTree run: its error against the converged reference (silhouettes masked),
+    Cycles' error after the same time (None: Cycles had no image yet) and the verdict."""
+    out = []
+    for r in raytree_runs:
+        err = r["errors_without_edges"]["rel_mse"]
+        at_same = cycles_error_at(cycles_runs, r["seconds"])
+        out.append(
+            {
+                "shading": r["shading"],
+                "algorithm": r["algorithm"],
+                "seconds": r["seconds"],
+                "rel_mse_without_edges": err,
+                "cycles_rel_mse_at_same_time": at_same,
+                "verdict": verdict(err, at_same),
+            }
+        )
+    return out
+
+
+def _targets(cycles_runs, raytree_runs):
+    cal_a = _calibrated_a(raytree_runs)
     at_same = cycles_error_at(cycles_runs, cal_a["seconds"])
     err = cal_a["errors_without_edges"]["rel_mse"]
     return {
@@ -127,7 +164,10 @@ def _targets(cycles_runs, cal_a):
         "calibrated_A_seconds": cal_a["seconds"],
         "cycles_rel_mse_at_same_time": at_same,
         "cycles_fastest_seconds": min((r["seconds"] for r in cycles_runs), default=None),
-        "faster_to_lower_error": bool(at_same is None or err < at_same),
+        # None where Cycles had no image yet: then nothing was compared, nobody was faster
+        "faster_to_lower_error": None if at_same is None else bool(err < at_same),
+        "verdict": verdict(err, at_same),
+        "runs": run_comparisons(cycles_runs, raytree_runs),
     }
 
 
@@ -150,18 +190,52 @@ def summarise(
         "reference": {"samples": int(ref_samples), "seconds": ref_seconds},
         "cycles": [strip(r) for r in cycles_runs],
         "raytree": [strip(r) for r in raytree_runs],
-        "targets": _targets(cycles_runs, _calibrated_a(raytree_runs)),
+        "targets": _targets(cycles_runs, raytree_runs),
     }
 
 
-def summary_line(results):
-    t = results["targets"]
-    same = t["cycles_rel_mse_at_same_time"]
-    same_text = "no image yet" if same is None else f"{same:.2e}"
-    return (
-        f"calibrated A: rel MSE {t['calibrated_A_rel_mse_without_edges']:.2e} "
-        f"in {t['calibrated_A_seconds']:.2f} s; Cycles at that time: {same_text}"
+def _run_text(run, fastest):
+    """ "calibrated A: rel MSE 9.2e-02 at 0.40 s; Cycles at 0.40 s: 3.1e-02: Cycles lower" """
+    head = (
+        f"{run['shading']} {run['algorithm']}: rel MSE {run['rel_mse_without_edges']:.2e} "
+        f"at {run['seconds']:.2f} s"
     )
+    same = run["cycles_rel_mse_at_same_time"]
+    if same is None:
+        first = "" if fastest is None else f" (its first took {fastest:.2f} s)"
+        return f"{head}; Cycles had no image yet at {run['seconds']:.2f} s{first}"
+    return f"{head}; Cycles at {run['seconds']:.2f} s: {same:.2e}: {run['verdict']}"
+
+
+def target_text(t):
+    """Whether calibrated A met the target error."""
+    return (
+        f"calibrated A {t['calibrated_A_rel_mse_without_edges']:.2%} rel MSE, target "
+        f"{t['rel_mse_target']:.0%}: {'met' if t['rel_mse_met'] else 'NOT met'}"
+    )
+
+
+def verdict_lines(results):
+    """What was compared, a line each: the target, then every RayTree run against the
+    converged reference and against Cycles after the same time (errors with silhouettes
+    masked)."""
+    t = results["targets"]
+    fastest = t["cycles_fastest_seconds"]
+    runs = t.get("runs") or []
+    return [target_text(t)] + [_run_text(r, fastest) for r in runs]
+
+
+def summary_line(results):
+    """One line (the panel shows its "; "-separated parts a line each): the target, and
+    calibrated A against Cycles at the same time."""
+    t = results["targets"]
+    cal = next(
+        (r for r in t.get("runs") or [] if (r["shading"], r["algorithm"]) == ("calibrated", "A")),
+        None,
+    )
+    if cal is None:  # a results.json of an older version: the target's numbers only
+        return target_text(t)
+    return f"{target_text(t)}; {_run_text(cal, t['cycles_fastest_seconds'])}"
 
 
 # ---------------------------------------------------------------- images and files
@@ -382,22 +456,23 @@ def _table(results):
     return lines
 
 
-def _verdict(t):
-    same = t["cycles_rel_mse_at_same_time"]
-    return [
+def _verdict(results):
+    t = results["targets"]
+    lines = [
         "## Targets",
         "",
         f"- calibrated A, relative MSE with silhouettes masked: "
         f"{t['calibrated_A_rel_mse_without_edges']:.4%} (target <= 1%): "
         f"{'met' if t['rel_mse_met'] else 'NOT met'}.",
-        f"- calibrated A took {t['calibrated_A_seconds']:.3f} s; Cycles after that time: "
-        + (
-            f"no image yet (its fastest render, {t['cycles_fastest_seconds']:.3f} s)"
-            if same is None
-            else f"relative MSE {same:.2e} (interpolated along its curve)"
-        )
-        + f": {'RayTree lower' if t['faster_to_lower_error'] else 'Cycles lower'}.",
+        "",
+        "Each RayTree run against the converged reference, and Cycles' error after the same "
+        "wall time (interpolated log-log along its curve; errors within "
+        f"x{TIE_FACTOR:g} of each other are a tie; before Cycles' first image there is "
+        "nothing to compare with):",
+        "",
     ]
+    lines += [f"- {text}." for text in verdict_lines(results)[1:]]
+    return lines
 
 
 def report_markdown(results):
@@ -415,7 +490,7 @@ def report_markdown(results):
         "",
         *_table(results),
         "",
-        *_verdict(results["targets"]),
+        *_verdict(results),
     ]
     if results.get("warnings"):
         lines += ["", "Warnings: " + "; ".join(results["warnings"])]

@@ -73,7 +73,12 @@ def main():
         addon.unregister()
     for text in results["warnings"]:
         print(f"{PROG}: warning: {text}", file=sys.stderr)
-    print(f"{PROG}: {cc.summary_line(results)}", file=sys.stderr)
+    # What was compared, a line each: the target, then every RayTree run against the
+    # converged reference and Cycles after the same time (never a winner where it had no image).
+    from addon.cycles_report import verdict_lines
+
+    for line in verdict_lines(results):
+        print(f"{PROG}: {line}", file=sys.stderr)
     print(f"{PROG}: wrote {out}/report.md", file=sys.stderr)
     return 0
 

@@ -192,3 +192,65 @@ def test_text_mask_scales_and_spaces_letters():
     assert one.shape == (7, 11) and two.shape == (14, 22)
     assert not one[:, 5].any(), "a blank column between letters"
     assert np.array_equal(two[::2, ::2], one)
+
+
+def _hand_results(cycles_points, runs, target_met=False):
+    """A results dict as summarise makes it, from (seconds, rel MSE) points of Cycles and
+    (shading, algorithm, seconds, rel MSE) of RayTree."""
+    cycles = [
+        {"samples": 2**i, "seconds": t, "errors_without_edges": {"rel_mse": e}}
+        for i, (t, e) in enumerate(cycles_points)
+    ]
+    raytree = [
+        {"shading": sh, "algorithm": al, "seconds": t, "errors_without_edges": {"rel_mse": e}}
+        for sh, al, t, e in runs
+    ]
+    return {"targets": cc._targets(cycles, raytree)}
+
+
+def test_no_cycles_image_yet_is_said_and_never_a_win():
+    # Cornell-like: calibrated A at 0.4 s misses the 1% target; Cycles' first image is at 1.2 s
+    res = _hand_results([(1.2, 0.5), (4.0, 0.05)], [("calibrated", "A", 0.4, 0.092)])
+    t = res["targets"]
+    assert t["rel_mse_met"] is False and t["faster_to_lower_error"] is None
+    assert t["verdict"] == "no Cycles image yet"
+    line = cc.summary_line(res)
+    assert "RayTree lower" not in line and "Cycles lower" not in line
+    assert "9.20% rel MSE, target 1%: NOT met" in line
+    assert "Cycles had no image yet at 0.40 s (its first took 1.20 s)" in line
+
+
+def test_each_run_is_compared_with_cycles_at_its_own_time():
+    cycles = [(0.1, 1e-1), (1.0, 1e-3)]
+    runs = [
+        ("calibrated", "A", 1.0, 2e-3),  # Cycles 1e-3 at 1 s: Cycles lower
+        ("calibrated", "B n=4", 0.1, 1.05e-1),  # Cycles 1e-1 at 0.1 s: within x1.1, a tie
+        ("paper", "A", 0.1, 1e-2),  # RayTree lower
+        ("paper", "B n=4", 0.05, 1e-2),  # before Cycles' first image
+    ]
+    res = _hand_results(cycles, runs)
+    verdicts = [r["verdict"] for r in res["targets"]["runs"]]
+    assert verdicts == ["Cycles lower", "tie", "RayTree lower", "no Cycles image yet"]
+    lines = cc.verdict_lines(res)
+    assert lines[0].startswith("calibrated A 0.20% rel MSE, target 1%: met")
+    assert (
+        lines[1]
+        == "calibrated A: rel MSE 2.00e-03 at 1.00 s; Cycles at 1.00 s: 1.00e-03: Cycles lower"
+    )
+    assert lines[2].endswith(": tie") and lines[3].endswith(": RayTree lower")
+    assert lines[4] == (
+        "paper B n=4: rel MSE 1.00e-02 at 0.05 s; Cycles had no image yet at 0.05 s "
+        "(its first took 0.10 s)"
+    )
+
+
+def test_the_report_lists_every_run_and_no_winner_without_an_image():
+    ref, cycles, raytree = _runs()
+    for r in cycles:
+        r["seconds"] += 1.0  # Cycles' first image after every RayTree run
+    mask = cc.compare_images(ref, cycles, raytree)
+    results = cc.summarise(_Scene, 64, 1.0, cycles, raytree, mask)
+    results.update(blender="test", warnings=[])
+    text = cc.report_markdown(results)
+    assert text.count("Cycles had no image yet") == 2
+    assert "RayTree lower" not in text and "Cycles lower" not in text
