@@ -13,6 +13,8 @@ Samples:
   area_lamp       boxes on a floor under an area lamp (a flap)
   ngons_subsurf   n-gon prisms, and a cube and a hexagonal prism under a subdivision modifier
   instances       linked duplicates, an array modifier and a collection instance
+  cornell_emissive  the Cornell box lit only by its emissive ceiling panel (emission lights on)
+  glass_objects   a glass cube and slab over stripes, seen through at the raised depth 3
 """
 
 from __future__ import annotations
@@ -220,7 +222,78 @@ def instances():
     aim(spot, (2.5, -0.5, 0.0))
 
 
-SAMPLES = {f.__name__: f for f in (room_mirror, area_lamp, ngons_subsurf, instances)}
+def emission_material(name, color, strength):
+    """A material whose Surface is an Emission shader alone (Cycles: a mesh light)."""
+    mat = bpy.data.materials.new(name)
+    if bpy.app.version < (5, 0, 0):
+        mat.use_nodes = True
+    nodes = mat.node_tree.nodes
+    for node in [n for n in nodes if n.bl_idname != "ShaderNodeOutputMaterial"]:
+        nodes.remove(node)
+    out = next(n for n in nodes if n.bl_idname == "ShaderNodeOutputMaterial")
+    node = nodes.new("ShaderNodeEmission")
+    node.inputs["Color"].default_value = (*color, 1.0)
+    node.inputs["Strength"].default_value = strength
+    mat.node_tree.links.new(node.outputs["Emission"], out.inputs["Surface"])
+    mat.diffuse_color = (*color, 1.0)
+    return mat
+
+
+def black_world():
+    world = bpy.data.worlds.new("Black")
+    world.color = (0.0, 0.0, 0.0)
+    if world.node_tree is not None:
+        for node in world.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeBackground":
+                node.inputs["Color"].default_value = (0, 0, 0, 1)
+    bpy.context.scene.world = world
+
+
+# The emissive Cornell box's ceiling panel: white, strength 8 (its radiance in W/(sr m^2)).
+CORNELL_PANEL = ((1.0, 1.0, 1.0), 8.0)
+
+
+def cornell_emissive():
+    """The core's Cornell box (analysis/scenes.py cornell_box: the same 18 polygons and camera),
+    lit by nothing but its emissive ceiling panel: RayTree's "Emitters Light the Scene" on, the
+    calibrated shading, a black world (Cycles sees the same light)."""
+    from raytree_core.analysis.scenes import cornell_box
+
+    scene = start("cornell_emissive")
+    data = cornell_box(*RESOLUTION)
+    mats = [material(m["name"], tuple(m["color"])) for m in data["materials"]]
+    mats.append(emission_material("panel light", *CORNELL_PANEL))
+    for mesh in data["meshes"]:
+        index = len(mats) - 1 if mesh["name"] == "panel" else mesh["material"]
+        mesh_object(mesh["name"], mesh["vertices"], mesh["faces"], mats=[mats[index]])
+    cam = data["camera"]
+    obj = camera(tuple(cam["eye"]), tuple(cam["look_at"]))
+    obj.data.sensor_fit, obj.data.angle = "HORIZONTAL", math.radians(cam["fov_deg"])
+    black_world()
+    scene.raytree.shading = "CALIBRATED"
+    scene.raytree.emission_lights = True
+    return scene
+
+
+def glass_objects():
+    """A glass cube and a glass slab (Principled, Transmission 1, IOR 1.5: F0 0.04 in Blender
+    3.x and 4+ alike) over a striped floor: at the default tree depth 2 RayTree raises the depth
+    to 3 (the panel's Depth for Glass), so that the stripes show through."""
+    start("glass_objects")
+    glass = material("glass", (0.95, 0.95, 0.95), roughness=0.0, transmission=1.0, ior=1.5)
+    stripes = [material("stripe dark", (0.1, 0.1, 0.5)), material("stripe light", (0.9, 0.8, 0.3))]
+    for k in range(8):
+        plane(f"stripe {k}", (1.0, 8.0), (-3.5 + k, 0, 0), mats=[stripes[k % 2]])
+    box("glass cube", (1.2, 1.2, 1.2), (-0.8, 0.3, 0.6), mats=[glass], rotation=(0, 0, 0.5))
+    box("glass slab", (1.6, 0.3, 1.0), (1.2, -0.4, 0.5), mats=[glass], rotation=(0, 0, -0.3))
+    camera((0.5, -6.0, 2.6), (0.2, 0.0, 0.5))
+    lamp("POINT", "Lamp", (1.0, -3.0, 4.5), energy=900.0)
+
+
+SAMPLES = {
+    f.__name__: f
+    for f in (room_mirror, area_lamp, ngons_subsurf, instances, cornell_emissive, glass_objects)
+}
 
 
 def fail(message):

@@ -788,7 +788,14 @@ def check_register_unregister_register():
     assert engine.LAST.get("status") == "ok"
 
 
-BLEND_SAMPLES = ("room_mirror", "area_lamp", "ngons_subsurf", "instances")
+BLEND_SAMPLES = (
+    "room_mirror",
+    "area_lamp",
+    "ngons_subsurf",
+    "instances",
+    "cornell_emissive",
+    "glass_objects",
+)
 
 
 def check_blend_samples_open_and_match_their_json():

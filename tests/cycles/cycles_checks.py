@@ -217,6 +217,38 @@ def check_user_render_settings_are_restored():
     assert [r["samples"] for r in results["cycles"]] == [1, 2]
 
 
+def check_emissive_cornell_box_lights_like_cycles():
+    """The Cornell box lit only by its emissive ceiling panel (blend_samples/cornell_emissive):
+    the panel glows with its radiance in both renderers; RayTree's flaps (Emitters Light the
+    Scene) light the box as Cycles' mesh light does, to within the point-like shadow ray of
+    one flap (soft shadows and the panel's near field are approximate); without them RayTree
+    shows the panel and nothing else."""
+    import make_blend_samples
+
+    from raytree_core.analysis import metrics
+
+    make_blend_samples.cornell_emissive()
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = W, H
+    cycles, raytree = render_both(scene, samples=32)
+    _, calibrated = cc.export_both(bpy.context, [])
+    ids = core.render(calibrated, "A").polygon_ids
+    panel = ids == next(i for i, m in enumerate(calibrated.polygons.material) if m == 3)
+    strength = make_blend_samples.CORNELL_PANEL[1]
+    assert panel.any() and np.allclose(raytree[panel], strength, rtol=1e-5)
+    assert np.allclose(cycles[panel], strength, rtol=0.02), cycles[panel].mean()
+    mask = ~metrics.silhouette_band(ids)
+    lit = metrics.image_errors(raytree, cycles, mask)["rel_mse"]
+    scene.raytree.emission_lights = False
+    _, unlit_scene = cc.export_both(bpy.context, [])
+    unlit = metrics.image_errors(core.render(unlit_scene, "A").image, cycles, mask)["rel_mse"]
+    # Measured: 0.060 against Cycles 5.0, 0.108 against 3.4 (whose box is 6% brighter), 0.52
+    # and 0.57 without the flaps.
+    assert lit < 0.15 and lit < 0.25 * unlit, (lit, unlit)
+    means = float(raytree.mean()), float(cycles.mean())
+    assert abs(means[0] - means[1]) < 0.12 * means[1], means
+
+
 CHECKS = {
     name: fn for name, fn in sorted(globals().items()) if name.startswith("check_") and callable(fn)
 }

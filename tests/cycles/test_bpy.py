@@ -7,6 +7,7 @@ import pytest
 pytestmark = pytest.mark.blender
 
 NAMES = [
+    "check_emissive_cornell_box_lights_like_cycles",
     "check_point_lamp_on_a_diffuse_plane",
     "check_spot_cone_edge_on_the_same_pixels",
     "check_user_render_settings_are_restored",
