@@ -161,7 +161,7 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         (0.0, 0.0, 0.0), "Background", "Colour of pixels where no polygon is seen (linear RGB)"
     )
     emission_lights: BoolProperty(
-        name="Emitters Light the Scene",
+        name="Emission Lights",
         default=False,
         description="Each emissive polygon also lights the scene as the paper's flap (one per "
         "side, with the power Cycles gives it); off: emitters are seen but light nothing",

@@ -70,9 +70,9 @@ def _glass_line(col, s):
     if s.max_depth >= GLASS_DEPTH or not _has_glass():
         return
     if s.glass_depth:
-        col.label(text=f"Glass: rendered at depth {GLASS_DEPTH} (in and out)", icon="INFO")
+        col.label(text=f"Glass: rendered at depth {GLASS_DEPTH}", icon="INFO")
     else:
-        col.label(text=f"Glass renders black below depth {GLASS_DEPTH}", icon="ERROR")
+        col.label(text=f"Glass is black below depth {GLASS_DEPTH}", icon="ERROR")
 
 
 def _world_rows(col, s, scene):
@@ -80,12 +80,12 @@ def _world_rows(col, s, scene):
     col.prop(s, "world_source")
     custom = s.world_source == "CUSTOM"
     if not custom and scene.world is None:
-        col.label(text="No world in the scene: these colours", icon="INFO")
+        col.label(text="No world: these colours", icon="INFO")
     if custom or scene.world is None:
         col.prop(s, "ambient")
         col.prop(s, "background")
     if custom and s.shading == "CALIBRATED":
-        col.label(text="Calibrated shading uses the world", icon="INFO")
+        col.label(text="Calibrated: the world", icon="INFO")
 
 
 class RayTreeRenderSubPanel(RayTreePanel):

@@ -255,7 +255,7 @@ CORNELL_PANEL = ((1.0, 1.0, 1.0), 8.0)
 
 def cornell_emissive():
     """The core's Cornell box (analysis/scenes.py cornell_box: the same 18 polygons and camera),
-    lit by nothing but its emissive ceiling panel: RayTree's "Emitters Light the Scene" on, the
+    lit by nothing but its emissive ceiling panel: RayTree's "Emission Lights" on, the
     calibrated shading, a black world (Cycles sees the same light)."""
     from raytree_core.analysis.scenes import cornell_box
 

@@ -156,8 +156,8 @@ def world_radiance(scene, warnings):
 
 
 # ---------------------------------------------------------------- emission
-# An emissive surface is seen by every ray in both models and, with the panel's "Emitters Light
-# the Scene", lights it as the paper's flaps (raytree_core/shading/emission.py).
+# An emissive surface is seen by every ray in both models and, with the panel's "Emission
+# Lights", lights the scene as the paper's flaps (raytree_core/shading/emission.py).
 
 EMISSION_SOCKETS = {
     # node: (colour socket names, strength socket names); Blender 4.0 renamed Principled's

@@ -108,7 +108,7 @@ def emission_lights(polygons, materials, enabled, warnings):
         for m in emissive:
             warnings.append(
                 f"material '{materials.names[m]}': its emission is seen but lights nothing "
-                "(set emission_lights, the panel's 'Emitters Light the Scene', to light with it)"
+                "(set emission_lights, the panel's 'Emission Lights', to light with it)"
             )
         return []
     lights, approximated = [], {}

@@ -219,8 +219,8 @@ def check_user_render_settings_are_restored():
 
 def check_emissive_cornell_box_lights_like_cycles():
     """The Cornell box lit only by its emissive ceiling panel (blend_samples/cornell_emissive):
-    the panel glows with its radiance in both renderers; RayTree's flaps (Emitters Light the
-    Scene) light the box as Cycles' mesh light does, to within the point-like shadow ray of
+    the panel glows with its radiance in both renderers; RayTree's flaps (Emission Lights)
+    light the box as Cycles' mesh light does, to within the point-like shadow ray of
     one flap (soft shadows and the panel's near field are approximate); without them RayTree
     shows the panel and nothing else."""
     import make_blend_samples
