@@ -239,16 +239,6 @@ def emission_material(name, color, strength):
     return mat
 
 
-def black_world():
-    world = bpy.data.worlds.new("Black")
-    world.color = (0.0, 0.0, 0.0)
-    if world.node_tree is not None:
-        for node in world.node_tree.nodes:
-            if node.bl_idname == "ShaderNodeBackground":
-                node.inputs["Color"].default_value = (0, 0, 0, 1)
-    bpy.context.scene.world = world
-
-
 # The emissive Cornell box's ceiling panel: white, strength 8 (its radiance in W/(sr m^2)).
 CORNELL_PANEL = ((1.0, 1.0, 1.0), 8.0)
 
@@ -269,7 +259,10 @@ def cornell_emissive():
     cam = data["camera"]
     obj = camera(tuple(cam["eye"]), tuple(cam["look_at"]))
     obj.data.sensor_fit, obj.data.angle = "HORIZONTAL", math.radians(cam["fov_deg"])
-    black_world()
+    sys.path.insert(0, os.path.join(REPO, "scripts"))  # blender --python adds nothing
+    import make_cycles_scene
+
+    make_cycles_scene.black_world(bpy, scene)
     scene.raytree.shading = "CALIBRATED"
     scene.raytree.emission_lights = True
     return scene

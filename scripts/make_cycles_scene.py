@@ -57,6 +57,18 @@ def material(bpy, name, kind, color):
     return mat
 
 
+def black_world(bpy, scene):
+    """The scene's world (a new one if it has none) made black: its colour and its Background."""
+    world = scene.world or bpy.data.worlds.new("World")
+    scene.world = world
+    world.color = (0.0, 0.0, 0.0)
+    if world.node_tree is not None:
+        for node in world.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeBackground":
+                node.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    return world
+
+
 def mesh_object(bpy, scene, name, verts, faces, mat, location=(0, 0, 0), rotation_z=0.0):
     me = bpy.data.meshes.new(name)
     me.from_pydata(verts, [], faces)
@@ -106,13 +118,7 @@ def build(bpy):
     scene.render.engine = "CYCLES"
     scene.render.resolution_x, scene.render.resolution_y = WIDTH, HEIGHT
     scene.render.resolution_percentage = 100
-    world = scene.world or bpy.data.worlds.new("World")
-    scene.world = world
-    world.color = (0.0, 0.0, 0.0)
-    if world.node_tree is not None:
-        for node in world.node_tree.nodes:
-            if node.bl_idname == "ShaderNodeBackground":
-                node.inputs["Color"].default_value = (0.0, 0.0, 0.0, 1.0)
+    black_world(bpy, scene)
 
     grey = material(bpy, "Floor", "diffuse", (0.7, 0.7, 0.7))
     wall = material(bpy, "Wall", "diffuse", (0.55, 0.6, 0.75))
