@@ -191,6 +191,8 @@ def write_blend(scene: dict, path: str) -> None:
         "mesh": 4,
         "ambient": [float(c) for c in scene["ambient"]],
         "background": [float(c) for c in scene["background"]],
+        "world_source": 1,  # Custom: the paper's own ambient and background, not the world's
+        "glass_depth": False,  # the paper's tree depth (Table 3's), even for its glass
     }
     sc["raytree_description"] = scene["description"]
     _blend_meshes(bpy, sc, scene)
