@@ -36,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..geometry.rays import Rays
+from .emission import add_emission
 from .lights import toward_lights
 from .model import Branches
 from .textures import base_color
@@ -84,7 +85,7 @@ def local_colour(scene, hits, stats, search, monitor=None):
     mat = hits.material
     color = base_color(scene, hits, m.color)  # m.color[mat], times its texture's texel
     ka, kd, ks, shin = m.ka[mat], m.kd[mat], m.ks[mat], m.shininess[mat]
-    C = ka[:, None] * scene.ambient * color
+    C = add_emission(ka[:, None] * scene.ambient * color, scene, mat)
     lit_bits = np.zeros(len(mat), dtype=np.int64)
     kt_poly = m.kt[scene.polygons.material]
     P, N, V = hits.point, hits.normal, hits.view

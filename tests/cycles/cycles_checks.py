@@ -54,13 +54,7 @@ def plane_scene(kind, location, power, **lamp_settings):
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = W, H
     scene.render.resolution_percentage = 100
-    world = bpy.data.worlds.new("Black")
-    world.color = (0.0, 0.0, 0.0)
-    if world.node_tree is not None:
-        for node in world.node_tree.nodes:
-            if node.bl_idname == "ShaderNodeBackground":
-                node.inputs["Color"].default_value = (0, 0, 0, 1)
-    scene.world = world
+    make_cycles_scene.black_world(bpy, scene)
     mat = make_cycles_scene.material(bpy, "Floor", "diffuse", (ALBEDO, ALBEDO, ALBEDO))
     me = bpy.data.meshes.new("Floor")
     me.from_pydata([(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)], [], [(0, 1, 2, 3)])
@@ -274,6 +268,38 @@ def check_textured_plane_under_a_point_lamp():
             assert np.allclose(got_r, got_c, rtol=0.02), (r, c, got_r, got_c, "RayTree")
             checked += 1
     assert checked > 200, checked
+
+
+def check_emissive_cornell_box_lights_like_cycles():
+    """The Cornell box lit only by its emissive ceiling panel (blend_samples/cornell_emissive):
+    the panel glows with its radiance in both renderers; RayTree's flaps (Emission Lights)
+    light the box as Cycles' mesh light does, to within the point-like shadow ray of
+    one flap (soft shadows and the panel's near field are approximate); without them RayTree
+    shows the panel and nothing else."""
+    import make_blend_samples
+
+    from raytree_core.analysis import metrics
+
+    make_blend_samples.cornell_emissive()
+    scene = bpy.context.scene
+    scene.render.resolution_x, scene.render.resolution_y = W, H
+    cycles, raytree = render_both(scene, samples=32)
+    _, calibrated = cc.export_both(bpy.context, [])
+    ids = core.render(calibrated, "A").polygon_ids
+    panel = ids == next(i for i, m in enumerate(calibrated.polygons.material) if m == 3)
+    strength = make_blend_samples.CORNELL_PANEL[1]
+    assert panel.any() and np.allclose(raytree[panel], strength, rtol=1e-5)
+    assert np.allclose(cycles[panel], strength, rtol=0.02), cycles[panel].mean()
+    mask = ~metrics.silhouette_band(ids)
+    lit = metrics.image_errors(raytree, cycles, mask)["rel_mse"]
+    scene.raytree.emission_lights = False
+    _, unlit_scene = cc.export_both(bpy.context, [])
+    unlit = metrics.image_errors(core.render(unlit_scene, "A").image, cycles, mask)["rel_mse"]
+    # Measured: 0.060 against Cycles 5.0, 0.108 against 3.4 (whose box is 6% brighter), 0.52
+    # and 0.57 without the flaps.
+    assert lit < 0.15 and lit < 0.25 * unlit, (lit, unlit)
+    means = float(raytree.mean()), float(cycles.mean())
+    assert abs(means[0] - means[1]) < 0.12 * means[1], means
 
 
 CHECKS = {
