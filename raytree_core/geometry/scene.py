@@ -86,6 +86,8 @@ class Materials:
     mirror: np.ndarray | None = None  # (M, 3) perfect-mirror reflectance
     glass: np.ndarray | None = None  # (M, 3) Fresnel glass weight (tint), refracting with ior
     transparent: np.ndarray | None = None  # (M,) Transparent BSDF weight (passes shadow light)
+    # The Principled BSDF's specular lobes (shading/principled.py): a dict per material, or None.
+    principled: list | None = None
 
     def __len__(self) -> int:
         return len(self.names)
@@ -280,7 +282,7 @@ def _parse_materials(data: Any) -> Materials:
     if not data:
         # A scene without materials still renders: one neutral grey, documented in scene-format.
         data = [{"name": "default"}]
-    names, rows, calibrated = [], [], []
+    names, rows, calibrated, lobes = [], [], [], []
     for i, m in enumerate(data):
         w = f"materials[{i}]"
         if not isinstance(m, dict):
@@ -299,6 +301,7 @@ def _parse_materials(data: Any) -> Materials:
             )
         )
         calibrated.append(_calibrated_material(m, w, rows[-1]))
+        lobes.append(_principled(m.get("principled"), f"{w}.principled"))
     cols = list(zip(*rows, strict=True))
     cal = list(zip(*calibrated, strict=True))
     return Materials(
@@ -314,6 +317,7 @@ def _parse_materials(data: Any) -> Materials:
         mirror=np.array(cal[1], dtype=np.float64).reshape(-1, 3),
         glass=np.array(cal[2], dtype=np.float64).reshape(-1, 3),
         transparent=np.array(cal[3], dtype=np.float64),
+        principled=lobes,
     )
 
 
@@ -333,6 +337,29 @@ def _calibrated_material(m: dict, w: str, paper: tuple):
     default_transparent = kt if ior == 1.0 else 0.0
     transparent = _number(m.get("transparent", default_transparent), f"{w}.transparent", lo=0, hi=1)
     return albedo, mirror, glass, transparent
+
+
+def _principled(p: Any, w: str) -> dict | None:
+    """The optional ``principled`` key of a material (docs/cycles.md), checked."""
+    if p is None:
+        return None
+    if not isinstance(p, dict):
+        raise SceneError(w, "expected an object")
+    version = _integer(_need(p, "version", w), f"{w}.version", lo=1, hi=2)
+    out = {
+        "version": version,
+        "roughness": _number(_need(p, "roughness", w), f"{w}.roughness", 0, 1),
+        "specular": _number(p.get("specular", 1.0), f"{w}.specular", 0, GAIN_LIMIT),
+        "f0": _vector(_need(p, "f0", w), f"{w}.f0", lo=0, hi=1),
+        "ior": _number(_need(p, "ior", w), f"{w}.ior", *IOR_RANGE),
+        "metallic": _number(p.get("metallic", 0.0), f"{w}.metallic", 0, GAIN_LIMIT),
+        "metal_f0": _vector(p.get("metal_f0", [0, 0, 0]), f"{w}.metal_f0", lo=0, hi=1),
+        "metal_f82": _vector(p.get("metal_f82", [1, 1, 1]), f"{w}.metal_f82", lo=0, hi=1),
+        "multiscatter": p.get("multiscatter", False),
+    }
+    if not isinstance(out["multiscatter"], bool):
+        raise SceneError(f"{w}.multiscatter", "expected true or false")
+    return out
 
 
 def _parse_meshes(data: Any, n_materials: int) -> tuple[list[np.ndarray], list[list], list, tuple]:
@@ -485,6 +512,12 @@ def _parse_lights(data: Any) -> list[Light]:
             if not np.linalg.norm(right) > 1e-12 * np.linalg.norm(up):
                 raise SceneError(f"{w}.up", "is parallel to the light's direction (or zero)")
             lights.append(Light.flap(position, radiance, direction, up, size))
+            # Calibrated: k x k shadow rays over the lamp (docs/cycles.md), its shape.
+            lights[-1].samples = _integer(lt.get("samples", 1), f"{w}.samples", lo=1, hi=64)
+            shape = lt.get("shape", "rectangle")
+            if shape not in ("rectangle", "ellipse"):
+                raise SceneError(f"{w}.shape", f"expected rectangle or ellipse, got {shown(shape)}")
+            lights[-1].shape = shape
         else:
             raise SceneError(f"{w}.type", f"unknown light type {shown(kind)} (point, spot or flap)")
         lights[-1].power = color * power_w

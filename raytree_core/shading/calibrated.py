@@ -47,32 +47,19 @@ C_A = C_A + w_B * C_B + w_C * C_C, the children's weights above (``CalibratedMod
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from . import principled
 from .lights import toward_lights
 from .model import Branches
 from .paper import light_through
+from .principled import fresnel_dielectric
+
+__all__ = ["CalibratedModel", "fresnel_dielectric", "local_radiance", "radiant_intensity"]
 
 FOUR_PI = 4.0 * np.pi
-
-
-def fresnel_dielectric(cos_i: np.ndarray, eta_ratio: np.ndarray) -> np.ndarray:
-    """Unpolarised Fresnel reflectance of a dielectric interface.
-
-    Cycles' ``fresnel_dielectric_cos(cosi, eta)`` (kernel/closure/bsdf_util.h), with
-    ``eta_ratio`` = n_transmitted / n_incident (the ior when entering, 1/ior when leaving):
-    g^2 = eta^2 - 1 + c^2; F = 1/2 ((g - c)/(g + c))^2 (1 + ((c(g + c) - 1)/(c(g - c) + 1))^2),
-    and F = 1 where g^2 <= 0 (total internal reflection).
-    """
-    c = np.abs(cos_i)
-    g2 = eta_ratio * eta_ratio - 1.0 + c * c
-    tir = g2 <= 0
-    g = np.sqrt(np.where(tir, 1.0, g2))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        A = (g - c) / (g + c)
-        B = (c * (g + c) - 1.0) / (c * (g - c) + 1.0)
-        F = 0.5 * A * A * (1.0 + B * B)
-    return np.where(tir, 1.0, np.clip(np.nan_to_num(F, nan=1.0), 0.0, 1.0))
 
 
 def radiant_intensity(light, points: np.ndarray) -> np.ndarray:
@@ -96,19 +83,83 @@ def radiant_intensity(light, points: np.ndarray) -> np.ndarray:
     return np.maximum(cos_e, 0.0)[:, None] * (power / np.pi)
 
 
-def local_radiance(scene, hits, stats, search, monitor=None):
-    """Direct light reflected by the diffuse part of each hit, and the lights that reached it;
+# An elliptical lamp's cell is weighed by the share of it inside the ellipse, measured on this
+# many sub-points a side, and put at their centroid.
+ELLIPSE_SUB = 8
+
+
+def _cells(k, ellipse):
+    """(x, y, share) of the k x k cells of the unit square centred at 0 (the lamp's width and
+    height 1): cell centres and equal shares; for an ellipse, the centroid of each cell's part
+    inside it, and that part's share of the whole ellipse's (cells outside dropped)."""
+    c = (np.arange(k) + 0.5) / k - 0.5
+    if not ellipse:
+        x, y = np.meshgrid(c, c, indexing="ij")
+        return x.ravel(), y.ravel(), np.full(k * k, 1.0 / (k * k))
+    sub = ((np.arange(ELLIPSE_SUB) + 0.5) / ELLIPSE_SUB - 0.5) / k
+    px = (c[:, None] + sub[None, :]).ravel()  # k * ELLIPSE_SUB sub-points a side
+    X, Y = np.meshgrid(px, px, indexing="ij")
+    inside = ((2 * X) ** 2 + (2 * Y) ** 2 <= 1.0).reshape(k, ELLIPSE_SUB, k, ELLIPSE_SUB)
+    n = inside.sum(axis=(1, 3)).astype(np.float64)
+    Xs = X.reshape(k, ELLIPSE_SUB, k, ELLIPSE_SUB)
+    Ys = Y.reshape(k, ELLIPSE_SUB, k, ELLIPSE_SUB)
+    keep = n > 0
+    with np.errstate(invalid="ignore"):
+        x = (Xs * inside).sum(axis=(1, 3)) / n
+        y = (Ys * inside).sum(axis=(1, 3)) / n
+    return x[keep], y[keep], n[keep] / n.sum()
+
+
+def area_samples(light):
+    """Blender's area lamp as ``light.samples``^2 flaps: a deterministic k x k grid of cells
+    over its rectangle (an ellipse: ``_cells``), each cell a flap of the lamp's power times its
+    share of the area, so that the sum over the cells of radiance P / (pi A) x cos at both ends
+    / r^2 x cell area converges to the lamp's exact irradiance (soft shadows, near field) as k
+    grows. k = 1: the lamp itself, unchanged."""
+    k = int(getattr(light, "samples", 1))
+    if light.kind != "flap" or k <= 1:
+        return [light]
+    x, y, share = _cells(k, getattr(light, "shape", "rectangle") == "ellipse")
+    points = (
+        light.position
+        + (x * light.size[0])[:, None] * light.right
+        + (y * light.size[1])[:, None] * light.up
+    )
+    return [
+        replace(light, position=p, power=light.power * w, samples=1)
+        for p, w in zip(points, share, strict=True)
+    ]
+
+
+def _expanded_lights(scene):
+    """The lights the calibrated model traces, and the index of the scene light of each."""
+    lights, parent = [], []
+    for li, light in enumerate(scene.lights):
+        cells = area_samples(light)
+        lights += cells
+        parent += [li] * len(cells)
+    return lights, parent
+
+
+def local_radiance(scene, hits, stats, search, monitor=None, lobes=None):
+    """Direct light reflected by the diffuse part of each hit (and, with ``lobes``, by the
+    Principled BSDF's specular lobes, principled.py), and the lights that reached it;
     ``monitor`` is ticked once per light (as in paper.local_colour)."""
     m = scene.materials
     mat = hits.material
     albedo = m.albedo[mat]
+    reach = np.any(albedo > 0, axis=1)
+    if lobes is not None:
+        mu = np.einsum("ij,ij->i", hits.normal, hits.view)
+        albedo = albedo * principled.diffuse_layer(lobes, mat, mu)[:, None]
+        reach |= lobes.rows(mat)
     C = albedo * scene.ambient
     lit_bits = np.zeros(len(mat), dtype=np.int64)
     shadow_t = m.transparent[scene.polygons.material]
     P = hits.point
-    diffuse = np.any(albedo > 0, axis=1)
-    for li, light, L, dist, n_dot_l in toward_lights(scene, hits, monitor):
-        idx = np.nonzero((n_dot_l > 0) & (dist > 0) & diffuse)[0]
+    lights, parent = _expanded_lights(scene)
+    for li, light, L, dist, n_dot_l in toward_lights(scene, hits, monitor, lights):
+        idx = np.nonzero((n_dot_l > 0) & (dist > 0) & reach)[0]
         if len(idx) == 0:
             continue
         intensity = radiant_intensity(light, P[idx])
@@ -117,10 +168,17 @@ def local_radiance(scene, hits, stats, search, monitor=None):
         if len(idx) == 0:
             continue
         S = light_through(hits, idx, L, dist, search, shadow_t, stats)
-        lit_bits[idx] |= np.where(S > 0, 1 << min(li, 62), 0)
+        lit_bits[idx] |= np.where(S > 0, 1 << min(parent[li], 62), 0)
         # E = I cos(theta) / r^2 (inverse square), L_o = albedo / pi * E
         E = intensity * (S * n_dot_l[idx] / (dist[idx] * dist[idx]))[:, None]
-        C[idx] += albedo[idx] / np.pi * E
+        if lobes is None:
+            C[idx] += albedo[idx] / np.pi * E
+            continue
+        spec, diffuse = principled.reflected(
+            lobes, mat[idx], hits.normal[idx], hits.view[idx], L[idx], n_dot_l[idx]
+        )
+        C[idx] += (albedo[idx] * diffuse[:, None]) / np.pi * E
+        C[idx] += spec * intensity * (S / (dist[idx] * dist[idx]))[:, None]
     return C, lit_bits
 
 
@@ -132,17 +190,28 @@ class CalibratedModel:
         self.scene = scene
         m = scene.materials
         used = scene.polygons.material
+        # The Principled BSDF's lobes (principled.py), tables built once per material.
+        self.lobes = principled.build(m)
+        sharp = self.lobes is not None and bool(
+            np.any(
+                principled.sharp_reflection(
+                    self.lobes, np.unique(used), np.ones(len(np.unique(used)))
+                )
+                > 0
+            )
+        )
         self.branches = bool(
             np.any(m.mirror[used] > 0)
             or np.any(m.glass[used] > 0)
             or np.any(m.transparent[used] > 0)
+            or sharp
         )
         # A child ray that hits nothing sees the background: its weight times it, added to the
         # parent at once (the child leaves the batch).
         self.sees_background = bool(np.any(scene.background > 0))
 
     def local(self, hits, stats, search, monitor=None):
-        return local_radiance(self.scene, hits, stats, search, monitor)
+        return local_radiance(self.scene, hits, stats, search, monitor, self.lobes)
 
     def children(self, hits, direction) -> Branches:
         """Reflected and transmitted children with their RGB weights: the mirror, and the glass
@@ -161,6 +230,9 @@ class CalibratedModel:
         cos_i = -np.einsum("ij,ij->i", d, hits.normal)
         F = np.where(has_glass, fresnel_dielectric(cos_i, eta_ratio), 0.0)
         w_reflect = mirror + F[:, None] * glass
+        if self.lobes is not None:  # a Principled BSDF at roughness 0: its sharp reflection
+            mu = np.clip(cos_i, 0.0, 1.0)
+            w_reflect = w_reflect + principled.sharp_reflection(self.lobes, mat, mu)
         w_transmit = (1.0 - F)[:, None] * glass + transparent[:, None]
         r_idx = np.nonzero(np.any(w_reflect > 0, axis=1))[0]
         t_idx = np.nonzero(np.any(w_transmit > 0, axis=1))[0]

@@ -31,6 +31,10 @@ class Light:
     # angle from its axis (Cycles before 4.0). The paper's model ignores both.
     power: np.ndarray | None = None
     axis_cosine: bool = False
+    # Calibrated only: a flap traced as samples x samples cells, its shape "rectangle" or
+    # "ellipse" (calibrated.area_samples).
+    samples: int = 1
+    shape: str = "rectangle"
 
     @classmethod
     def point(cls, position, radiance):
@@ -137,14 +141,16 @@ def spot_edge(
     return smoothstep((cos_theta - cos_half) / width)
 
 
-def toward_lights(scene, hits, monitor=None):
+def toward_lights(scene, hits, monitor=None, lights=None):
     """For each light of the scene, in order: (index, light, unit vectors L from the hit points
     to it, distances, and the cosine N.L with the shading normal, geometry/normals.py), the
     quantities every shading model starts from. ``monitor`` is ticked once per light, so that a
-    scene of thousands of lights still reports progress and hears a cancel."""
-    for li, light in enumerate(scene.lights):
+    scene of thousands of lights still reports progress and hears a cancel. ``lights``: these
+    instead of the scene's (the calibrated model's area-lamp cells)."""
+    lights = scene.lights if lights is None else lights
+    for li, light in enumerate(lights):
         if monitor is not None:
-            monitor.tick(li, len(scene.lights), "light")
+            monitor.tick(li, len(lights), "light")
         to_light = light.position - hits.point
         dist = np.linalg.norm(to_light, axis=1)
         L = np.divide(to_light, dist[:, None], out=np.zeros_like(to_light), where=dist[:, None] > 0)
