@@ -96,6 +96,7 @@ def new_closures():
         "glass": np.zeros(3),
         "transparent": 0.0,
         "ior": None,
+        "principled": None,
     }
 
 
@@ -129,6 +130,76 @@ def closures_entry(acc):
     }
     if acc["ior"] is not None and np.any(acc["glass"] > 0):
         out["ior"] = acc["ior"]
+    if acc.get("principled") is not None:
+        out["principled"] = acc["principled"]
+    return out
+
+
+def ior_from_f0(f0):
+    """Cycles' ``ior_from_F0``: the IOR whose normal-incidence reflectance is f0."""
+    r = math.sqrt(min(max(f0, 0.0), 0.99))
+    return (1.0 + r) / (1.0 - r)
+
+
+def _v2_lobes(base, metallic, transmission, ior, level, tint):
+    """Principled v2's layer (kernel/svm/closure.h): the IOR Level scales F0 and moves eta."""
+    eta = max(float(ior), 1e-5)
+    f0 = ((eta - 1.0) / (eta + 1.0)) ** 2
+    if level != 0.5:
+        f0 *= 2.0 * max(float(level), 0.0)
+        eta = ior_from_f0(f0) if ior >= 1.0 else 1.0 / ior_from_f0(f0)
+    tint = np.clip(np.asarray(tint, dtype=np.float64)[:3], 0.0, None)
+    specular = (1 - metallic) * (1 - transmission) if eta != 1.0 else 0.0
+    return {
+        "specular": specular,
+        "f0": np.clip(f0 * tint, 0.0, 1.0).tolist(),
+        "ior": eta,
+        "metallic": metallic,
+        "metal_f0": np.clip(base, 0.0, 1.0).tolist(),
+        "metal_f82": np.minimum(tint, 1.0).tolist(),
+    }
+
+
+def _v1_lobes(base, metallic, transmission, specular, tint):
+    """Principled v1's one lobe (3.x kernel/svm/closure.h): F0 = 0.08 x Specular, tinted
+    towards the base colour's hue, mixed with the base colour by Metallic (cspec0)."""
+    lum = 0.3 * base[0] + 0.6 * base[1] + 0.1 * base[2]
+    hue = base / lum if lum > 0 else np.ones(3)
+    tint = float(tint)
+    cspec0 = (specular * 0.08 * ((1.0 - tint) + hue * tint)) * (1 - metallic) + base * metallic
+    weight = 1.0 - transmission * (1 - metallic)
+    has = specular > 1e-5 or metallic > 1e-5
+    return {
+        "specular": weight if has else 0.0,
+        "f0": np.clip(cspec0, 0.0, 1.0).tolist(),
+        "ior": 2.0 / (1.0 - math.sqrt(max(0.08 * specular, 0.0))) - 1.0,
+        "metallic": metallic,
+    }
+
+
+def principled_lobes(
+    weight, base_color, metallic, roughness, transmission, alpha, ior, specular, tint,
+    version, distribution,
+):  # fmt: skip
+    """The ``principled`` key of a Principled BSDF (docs/cycles.md) that makes up ``weight`` of
+    a material: its lobes' weights (times weight x alpha), F0, the Fresnel's eta, roughness, and
+    whether it is Multiscatter GGX; ``version`` 2 for Blender 4.0+, 1 for 3.x (``specular``
+    is then the Specular input, else the Specular IOR Level; ``tint`` a colour, else a number).
+    """
+    base = np.clip(np.asarray(base_color, dtype=np.float64)[:3], 0.0, None)
+    m = float(np.clip(metallic, 0.0, 1.0))
+    t = float(np.clip(transmission, 0.0, 1.0))
+    r = float(np.clip(roughness, 0.0, 1.0))
+    if version >= 2:
+        out = _v2_lobes(base, m, t, ior, float(specular), tint)
+        multiscatter = distribution == "MULTI_GGX"
+    else:
+        out = _v1_lobes(base, m, t, max(float(specular), 0.0), tint)
+        multiscatter = distribution == "MULTI_GGX" and r > 0.075  # 3.x: single below
+    share = weight * float(np.clip(alpha, 0.0, 1.0))
+    out["specular"] *= share
+    out["metallic"] *= share
+    out.update(version=2 if version >= 2 else 1, roughness=r, multiscatter=multiscatter)
     return out
 
 

@@ -114,6 +114,15 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         description="Worker processes that grow the ray trees (2 uses both cores of a "
         "2-core machine); the image is the same for any number",
     )
+    area_samples: IntProperty(
+        name="Area Lamp Samples",
+        default=1,
+        min=1,
+        soft_max=16,
+        max=64,
+        description="Calibrated shading: k x k shadow rays over each area lamp, so its shadow is "
+        "soft as in Cycles (1: the lamp is one point, hard shadows)",
+    )
     shading: EnumProperty(
         name="Shading",
         items=[

@@ -38,6 +38,9 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         col.prop(s, "max_depth")
         col.prop(s, "visibility")
         col.prop(s, "shading")
+        row = col.row()
+        row.active = s.shading == "CALIBRATED"
+        row.prop(s, "area_samples")
         col.prop(s, "workers")
         col.prop(s, "ambient")
         col.prop(s, "background")

@@ -72,17 +72,17 @@ class ExportContext:
         return scene_sphere(self.reader.lo, self.reader.hi)
 
 
-def calibrated_keys(data, sources, lamp_objects, sun_distance, warnings=None):
+def calibrated_keys(data, sources, lamp_objects, sun_distance, warnings=None, area_samples=1):
     """Adds the calibrated model's keys to an exported scene dict, in place (docs/cycles.md).
 
     ``sources``: the Blender material of each material entry; ``lamp_objects``: the lamp object
-    of each light entry, in order.
+    of each light entry, in order; ``area_samples``: k of the area lamps' k x k shadow rays.
     """
     warnings = [] if warnings is None else warnings
     for entry, mat in zip(data["materials"], sources, strict=True):
         entry.update(calibrated_material(mat, warnings))
     for entry, obj in zip(data["lights"], lamp_objects, strict=True):
-        calibrated_light(entry, obj, sun_distance)
+        calibrated_light(entry, obj, sun_distance, area_samples)
     return data
 
 
@@ -105,7 +105,8 @@ def _scene_dict(ctx, camera, lights):
 def _make_calibrated(ctx, data, radius):
     lamp_objects = [obj for obj, _ in ctx.reader.lamps]
     sources = ctx.materials.sources
-    calibrated_keys(data, sources, lamp_objects, SUN_DISTANCE_RADII * radius, ctx.warnings)
+    k = int(getattr(ctx.scene.raytree, "area_samples", 1))
+    calibrated_keys(data, sources, lamp_objects, SUN_DISTANCE_RADII * radius, ctx.warnings, k)
     # Cycles' world lights the scene and is seen where nothing is: the calibrated ambient
     # and background are its radiance, not the paper's settings.
     data["ambient"] = data["background"] = world_radiance(ctx.scene, ctx.warnings)

@@ -103,8 +103,10 @@ def light_entry(obj, matrix, warnings, sphere):
     return entry
 
 
-def calibrated_light(entry, obj, sun_distance=None):
-    """Adds ``power_w`` (and ``axis_cosine`` for a 3.x spot) to a lamp's contract entry.
+def calibrated_light(entry, obj, sun_distance=None, area_samples=1):
+    """Adds ``power_w`` (and ``axis_cosine`` for a 3.x spot) to a lamp's contract entry; an
+    area lamp also gets its ``shape`` and ``samples`` (k x k shadow rays, the add-on's Area
+    Lamp Samples).
 
     Area: Blender 4.0+'s power (3.x's times pi / 4, as 4.0 converts old files); per square
     metre when not normalized. Sun: the power that gives its irradiance at the exported point's
@@ -115,6 +117,8 @@ def calibrated_light(entry, obj, sun_distance=None):
     if light.type == "AREA":
         normalize = getattr(light, "normalize", True)
         power = area_power_w(power, entry["size"], normalize, bpy.app.version)
+        entry["shape"] = "ellipse" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
+        entry["samples"] = int(area_samples)
     elif light.type == "SUN" and sun_distance is not None:
         power = sun_power_w(power, sun_distance)
     entry["power_w"] = power

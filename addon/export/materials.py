@@ -14,6 +14,7 @@ from ..mapping import (
     closures_entry,
     mix_weights,
     new_closures,
+    principled_lobes,
     principled_to_paper,
 )
 
@@ -155,17 +156,37 @@ def _bsdf_closures(node, weight, acc, warnings, mat_name):
     elif kind == "ShaderNodeBsdfTransparent":
         acc["transparent"] += weight * float(color.mean())
     elif kind == "ShaderNodeBsdfPrincipled":
-        add_principled_closures(
-            acc,
-            weight,
-            color,
-            float(_value(node, "Metallic", default=0.0)),
-            float(_value(node, "Transmission Weight", "Transmission", default=0)),
-            float(_value(node, "Alpha", default=1.0)),
-            _value(node, "IOR", default=1.45),
-        )
+        _principled_closures(node, weight, color, acc, warnings, mat_name)
     else:
         warnings.append(f"material '{mat_name}': {node.bl_idname} is not in the calibrated model")
+
+
+def _principled_closures(node, weight, color, acc, warnings, mat_name):
+    """A Principled BSDF's closures, and its specular lobes as the ``principled`` key (one per
+    material: a second Principled BSDF in a mix keeps only its diffuse, mirror and glass)."""
+    metallic = float(_value(node, "Metallic", default=0.0))
+    transmission = float(_value(node, "Transmission Weight", "Transmission", default=0))
+    alpha = float(_value(node, "Alpha", default=1.0))
+    ior = _value(node, "IOR", default=1.45)
+    add_principled_closures(acc, weight, color, metallic, transmission, alpha, ior)
+    if acc["principled"] is not None:
+        warnings.append(f"material '{mat_name}': only one Principled BSDF's highlight is shaded")
+        return
+    v2 = node.inputs.get("Specular IOR Level") is not None
+    tint = _value(node, "Specular Tint", default=(1.0, 1.0, 1.0) if v2 else 0.0)
+    acc["principled"] = principled_lobes(
+        weight,
+        color,
+        metallic,
+        float(_value(node, "Roughness", default=0.5)),
+        transmission,
+        alpha,
+        float(ior),
+        float(_value(node, "Specular IOR Level", "Specular", default=0.5)),
+        tint if not v2 or hasattr(tint, "__len__") else (tint,) * 3,
+        2 if v2 else 1,
+        getattr(node, "distribution", "GGX"),
+    )
 
 
 def _closure_weights(node, weight, acc, warnings, mat_name, depth=0):

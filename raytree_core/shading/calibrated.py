@@ -192,19 +192,15 @@ class CalibratedModel:
         used = scene.polygons.material
         # The Principled BSDF's lobes (principled.py), tables built once per material.
         self.lobes = principled.build(m)
-        sharp = self.lobes is not None and bool(
-            np.any(
-                principled.sharp_reflection(
-                    self.lobes, np.unique(used), np.ones(len(np.unique(used)))
-                )
-                > 0
-            )
+        kinds = np.unique(used)
+        glossy = self.lobes is not None and bool(
+            np.any(principled.mirror_weight(self.lobes, kinds, np.ones(len(kinds))) > 0)
         )
         self.branches = bool(
             np.any(m.mirror[used] > 0)
             or np.any(m.glass[used] > 0)
             or np.any(m.transparent[used] > 0)
-            or sharp
+            or glossy
         )
         # A child ray that hits nothing sees the background: its weight times it, added to the
         # parent at once (the child leaves the batch).
@@ -230,9 +226,9 @@ class CalibratedModel:
         cos_i = -np.einsum("ij,ij->i", d, hits.normal)
         F = np.where(has_glass, fresnel_dielectric(cos_i, eta_ratio), 0.0)
         w_reflect = mirror + F[:, None] * glass
-        if self.lobes is not None:  # a Principled BSDF at roughness 0: its sharp reflection
+        if self.lobes is not None:  # the Principled BSDF's reflection (principled.mirror_weight)
             mu = np.clip(cos_i, 0.0, 1.0)
-            w_reflect = w_reflect + principled.sharp_reflection(self.lobes, mat, mu)
+            w_reflect = w_reflect + principled.mirror_weight(self.lobes, mat, mu)
         w_transmit = (1.0 - F)[:, None] * glass + transparent[:, None]
         r_idx = np.nonzero(np.any(w_reflect > 0, axis=1))[0]
         t_idx = np.nonzero(np.any(w_transmit > 0, axis=1))[0]

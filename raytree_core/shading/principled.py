@@ -126,6 +126,7 @@ class Lobes:
     metal_b: np.ndarray  # (M, 3) F82-tint's B
     roughness: np.ndarray  # (M,) for Burley's diffuse (v1)
     energy: np.ndarray  # (M, N_MU) E(mu), 1 without multiscatter
+    single: np.ndarray  # (M, N_MU) E(mu) always (the single-scatter lobe's albedo)
     s_albedo: np.ndarray  # (M, N_MU)
     e_avg: np.ndarray  # (M,)
     multiscatter: np.ndarray  # (M,) bool
@@ -157,7 +158,8 @@ def build(materials) -> Lobes | None:
     z1, z3 = np.zeros(M), np.zeros((M, 3))
     lb = Lobes(
         np.zeros(M, dtype=np.int64), z1.copy(), z1.copy(), z3.copy(), np.ones(M), z1.copy(),
-        z3.copy(), z3.copy(), z1.copy(), np.ones((M, N_MU)), np.zeros((M, N_MU)), np.ones(M),
+        z3.copy(), z3.copy(), z1.copy(), np.ones((M, N_MU)), np.ones((M, N_MU)),
+        np.zeros((M, N_MU)), np.ones(M),
         np.zeros(M, dtype=bool),
     )  # fmt: skip
     for i, p in enumerate(entries):
@@ -170,7 +172,7 @@ def build(materials) -> Lobes | None:
         lb.metal_b[i] = f82_b(lb.metal_f0[i], np.asarray(p.get("metal_f82", [1.0] * 3)))
         lb.multiscatter[i] = bool(p.get("multiscatter", False))
         E, s, e_avg = _lobe_tables(alpha, float(p["ior"]))
-        lb.s_albedo[i] = s
+        lb.s_albedo[i], lb.single[i] = s, E
         if lb.multiscatter[i]:
             lb.energy[i], lb.e_avg[i] = E, e_avg
     return lb
@@ -288,22 +290,33 @@ def reflected(lb, mat, N, V, L, n_dot_l):
     return out, diffuse
 
 
-def sharp_reflection(lb, mat, mu):
-    """(n, 3) the mirror weight of the Principled rows whose lobe is sharp (roughness 0, which
-    Cycles samples as a perfect reflection and never evaluates for a light): the dielectric
-    layer's Fresnel at H = N times its weight. Metals keep the ``mirror`` key's weight (the
-    exporter's metallic x base colour); v1's one lobe mixes the metal into cspec0, so its
-    sharp reflection is taken times (1 - metallic)."""
+def mirror_weight(lb, mat, mu):
+    """(n, 3) the weight of the reflected child of the Principled rows (0 elsewhere), the
+    dielectric layer's share of the light it reflects from other objects. Sharp lobes
+    (roughness 0, which Cycles samples as a perfect reflection and never evaluates for a light):
+    its Fresnel at H = N times its weight, exact. Rough lobes: an approximation, the layer's
+    albedo at mu (v2: the one Cycles layers with, darkening x mix(f0, 1, s_albedo); v1: its
+    Fresnel at H = N times E(mu)) sent along the mirror direction instead of over the lobe.
+    Metals keep the ``mirror`` key's weight (the exporter's metallic x base colour); v1's one
+    lobe mixes the metal into cspec0, so its weight is taken times (1 - metallic)."""
     version = lb.version[mat]
     sharp = lb.alpha2[mat] <= np.where(version == 1, SHARP_ALPHA2[1], SHARP_ALPHA2[2])
     out = np.zeros((len(mat), 3))
     for v in (1, 2):
-        rows = np.nonzero((version == v) & sharp)[0]
+        rows = np.nonzero(version == v)[0]
         if len(rows) == 0:
             continue
-        m, c = mat[rows], mu[rows]
+        m, c, sh = mat[rows], mu[rows], sharp[rows]
+        E = np.where(sh, 1.0, _table(lb.single, m, c))
         if v == 2:
-            out[rows] = _v2_lobes(lb, m, c, np.ones(len(rows)), c, metal=False)
+            w = _v2_lobes(lb, m, c, np.ones(len(rows)), c, metal=False)
+            f0 = lb.f0[m]
+            albedo = f0 + (1.0 - f0) * _table(lb.s_albedo, m, c)[:, None]
+            ms = lb.multiscatter[m][:, None]
+            kept = np.where(ms, _energy_gain(E, lb.e_avg[m], _dielectric_fss(lb, m)), 1.0)
+            rough = albedo * lb.specular[m][:, None] * kept * E[:, None]
+            out[rows] = np.where(sh[:, None], w, rough)
         else:
-            out[rows] = _v1_lobe(lb, m, c, np.ones(len(rows))) * (1.0 - lb.metallic[m])[:, None]
+            w = _v1_lobe(lb, m, c, np.ones(len(rows))) * (1.0 - lb.metallic[m])[:, None]
+            out[rows] = w * E[:, None]
     return out

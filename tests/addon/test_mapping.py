@@ -263,3 +263,28 @@ def test_face_lists_round_trip(sizes):
     faces = mp.face_lists(corners, starts, totals)
     assert [len(f) for f in faces] == sizes
     assert [i for f in faces for i in f] == corners.tolist()
+
+
+def test_principled_lobes_follow_each_versions_fresnel():
+    from addon.mapping import principled_lobes
+
+    # Blender 4.0+: IOR 1.5 gives F0 = ((1.5 - 1) / 2.5)^2 = 0.04 at IOR Level 0.5; Level 1
+    # doubles F0 and moves the Fresnel's eta to the IOR of that F0.
+    v2 = principled_lobes(1.0, (0.8, 0.8, 0.8), 0, 0.5, 0, 1, 1.5, 0.5, (1, 1, 1), 2, "MULTI_GGX")
+    assert v2["f0"] == pytest.approx([0.04] * 3) and v2["ior"] == pytest.approx(1.5)
+    assert v2["specular"] == 1.0 and v2["multiscatter"] and v2["version"] == 2
+    lvl = principled_lobes(1.0, (0.8,) * 3, 0, 0.5, 0, 1, 1.5, 1.0, (1, 1, 1), 2, "GGX")
+    assert lvl["f0"] == pytest.approx([0.08] * 3) and not lvl["multiscatter"]
+    assert ((lvl["ior"] - 1) / (lvl["ior"] + 1)) ** 2 == pytest.approx(0.08)
+    # Blender 3.x: F0 = 0.08 x Specular whatever the IOR; Multiscatter only above 0.075.
+    v1 = principled_lobes(0.5, (0.8,) * 3, 0, 0.5, 0, 1, 1.45, 0.5, 0.0, 1, "MULTI_GGX")
+    assert v1["f0"] == pytest.approx([0.04] * 3) and v1["ior"] == pytest.approx(1.5)
+    assert v1["specular"] == 0.5 and v1["multiscatter"] and v1["version"] == 1
+    smooth = principled_lobes(1.0, (0.8,) * 3, 0, 0.05, 0, 1, 1.45, 0.5, 0.0, 1, "MULTI_GGX")
+    assert not smooth["multiscatter"]
+    # A metal: v2's metal lobe has the base colour as F0; v1 mixes it into the one lobe.
+    metal = principled_lobes(1.0, (0.9, 0.5, 0.2), 1, 0.3, 0, 1, 1.5, 0.5, (1, 1, 1), 2, "GGX")
+    assert metal["specular"] == 0 and metal["metallic"] == 1
+    assert metal["metal_f0"] == pytest.approx([0.9, 0.5, 0.2])
+    metal1 = principled_lobes(1.0, (0.9, 0.5, 0.2), 1, 0.3, 0, 1, 1.5, 0.5, 0.0, 1, "GGX")
+    assert metal1["f0"] == pytest.approx([0.9, 0.5, 0.2])

@@ -30,7 +30,7 @@ sys.path.insert(0, os.path.join(REPO, "scripts"))
 import make_cycles_scene  # noqa: E402  the reference scene's one-BSDF materials
 
 from addon import cycles_compare as cc  # noqa: E402
-from addon.core import core  # noqa: E402
+from addon.core import core, metrics  # noqa: E402
 
 W, H = 48, 36
 CAMERA_HEIGHT = 4.0
@@ -215,6 +215,168 @@ def check_user_render_settings_are_restored():
     for name in ("results.json", "report.md", "side_by_side.png", "difference.png"):
         assert name in written, (name, written)
     assert [r["samples"] for r in results["cycles"]] == [1, 2]
+
+
+# ---------------------------------------------------------------- Principled highlights
+
+# Relative MSE (metrics.rel_mse, silhouettes masked) within which calibrated A must match
+# converged Cycles on the scenes below; the Cycles noise floor (two seeds) is far below it.
+HIGHLIGHT_REL_MSE = 0.01
+DONE_WHEN_REL_MSE = 0.02
+
+
+def black_world(scene):
+    world = bpy.data.worlds.new("Black")
+    world.color = (0.0, 0.0, 0.0)
+    if world.node_tree is not None:
+        for node in world.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeBackground":
+                node.inputs["Color"].default_value = (0, 0, 0, 1)
+    scene.world = world
+
+
+def default_principled(name):
+    """A new material as Blender makes it: the default Principled BSDF (roughness 0.5)."""
+    mat = bpy.data.materials.new(name)
+    mat.use_nodes = True
+    return mat
+
+
+def smooth_sphere(scene, name, centre, radius, mat, rings=24, segments=48):
+    """A UV sphere (poles as triangle fans), smooth-shaded."""
+    theta = np.linspace(0, math.pi, rings + 1)[1:-1]
+    phi = np.linspace(0, 2 * math.pi, segments, endpoint=False)
+    t, p = np.meshgrid(theta, phi, indexing="ij")
+    ring = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], -1).reshape(-1, 3)
+    verts = [(0, 0, 1), *ring.tolist(), (0, 0, -1)]
+    top, bottom = 0, len(verts) - 1
+    faces = [(top, 1 + j, 1 + (j + 1) % segments) for j in range(segments)]
+    for i in range(rings - 2):
+        a, b = 1 + i * segments, 1 + (i + 1) * segments
+        faces += [
+            (a + j, b + j, b + (j + 1) % segments, a + (j + 1) % segments) for j in range(segments)
+        ]
+    last = 1 + (rings - 2) * segments
+    faces += [(last + (j + 1) % segments, last + j, bottom) for j in range(segments)]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata([tuple(radius * np.asarray(v) + centre) for v in verts], [], faces)
+    me.polygons.foreach_set("use_smooth", [True] * len(me.polygons))
+    me.materials.append(mat)
+    obj = bpy.data.objects.new(name, me)
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def look_camera(scene, location, target, width, height, lens=50.0):
+    cam = bpy.data.cameras.new("Camera")
+    cam.lens = lens
+    cam_obj = bpy.data.objects.new("Camera", cam)
+    cam_obj.location = location
+    forward = np.asarray(target, float) - np.asarray(location, float)
+    # Blender's camera looks down its -Z with +Y up: track -Z to the target, Y up the world Z.
+    from mathutils import Vector
+
+    cam_obj.rotation_euler = Vector(forward.tolist()).to_track_quat("-Z", "Y").to_euler()
+    scene.collection.objects.link(cam_obj)
+    scene.camera = cam_obj
+    scene.render.resolution_x, scene.render.resolution_y = width, height
+    scene.render.resolution_percentage = 100
+
+
+def add_lamp(scene, kind, location, power, target=None, **settings):
+    light = bpy.data.lights.new(f"{kind.title()} lamp", kind)
+    light.energy = power
+    light.shadow_soft_size = 0.0
+    for key, value in settings.items():
+        setattr(light, key, value)
+    obj = bpy.data.objects.new(light.name, light)
+    obj.location = location
+    if target is not None:
+        from mathutils import Vector
+
+        d = Vector(target) - Vector(location)
+        obj.rotation_euler = d.to_track_quat("-Z", "Y").to_euler()
+    scene.collection.objects.link(obj)
+    return obj
+
+
+def render_compare(scene, samples, seed=0):
+    """(Cycles image, calibrated A's render result) of the scene as it stands."""
+    _, calibrated = cc.export_both(bpy.context, [])
+    result = core.render(calibrated, "A")
+    with tempfile.TemporaryDirectory(prefix="raytree-test-") as folder:
+        with cc.SettingsGuard() as guard:
+            guard.apply(
+                cc.comparable_settings(
+                    scene, calibrated.max_depth, samples, os.path.join(folder, "x")
+                )
+            )
+            scene.cycles.seed = seed
+            cycles, _ = cc.render_cycles(scene, samples, folder)
+    return cycles, result
+
+
+def masked_rel_mse(image, reference, ids):
+    """metrics.image_errors' rel_mse over the pixels off the silhouettes (as the comparison's
+    report masks them, cycles_report.fill_errors)."""
+    return metrics.image_errors(image, reference, ~metrics.silhouette_band(ids))["rel_mse"]
+
+
+def check_principled_highlight_on_a_sphere():
+    # The default Principled BSDF (roughness 0.5) on a smooth sphere under a point lamp, black
+    # world: the highlight's peak and the whole image match converged Cycles.
+    reset()
+    scene = bpy.context.scene
+    black_world(scene)
+    smooth_sphere(scene, "Sphere", (0, 0, 0), 1.0, default_principled("Default"))
+    look_camera(scene, (0, -5, 1.0), (0, 0, 0), 64, 48)
+    add_lamp(scene, "POINT", (2.5, -3.0, 3.0), 1000.0)
+    cycles, result = render_compare(scene, samples=8)
+    raytree = result.image
+    peak_c = np.unravel_index(np.argmax(cycles[..., 1]), cycles.shape[:2])
+    peak_r = np.unravel_index(np.argmax(raytree[..., 1]), raytree.shape[:2])
+    assert max(abs(a - b) for a, b in zip(peak_c, peak_r, strict=True)) <= 1, (peak_c, peak_r)
+    top_c, top_r = float(cycles[peak_c][1]), float(raytree[peak_r][1])
+    assert abs(top_r - top_c) <= 0.03 * top_c, (top_r, top_c, "highlight peak")
+    err = masked_rel_mse(raytree, cycles, result.polygon_ids)
+    assert err < HIGHLIGHT_REL_MSE, err
+
+
+def plain_floor(name="Floor"):
+    """The floor's material: one function, so that a textured floor can stand in for it."""
+    return make_cycles_scene.material(bpy, name, "diffuse", (0.5, 0.45, 0.4))
+
+
+def build_done_when_scene(floor_material=plain_floor):
+    """A smooth-shaded sphere with the default Principled BSDF, a floor and a diffuse box
+    under a point lamp and a spot (radius 0), black world."""
+    reset()
+    scene = bpy.context.scene
+    black_world(scene)
+    smooth_sphere(scene, "Sphere", (-0.6, 0.3, 1.0), 1.0, default_principled("Default"))
+    floor = [(-6, -6, 0), (6, -6, 0), (6, 6, 0), (-6, 6, 0)]
+    make_cycles_scene.mesh_object(bpy, scene, "Floor", floor, [(0, 1, 2, 3)], floor_material())
+    box = make_cycles_scene.material(bpy, "Box", "diffuse", (0.2, 0.35, 0.7))
+    x0, x1, y0, y1, h = 0.9, 1.9, -1.2, -0.2, 0.9
+    corners = [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)]
+    verts = corners + [(x, y, h) for x, y, _ in corners]
+    faces = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+    make_cycles_scene.mesh_object(bpy, scene, "Box", verts, faces, box)
+    look_camera(scene, (1.0, -7.0, 3.2), (0, 0, 0.7), 80, 60)
+    add_lamp(scene, "POINT", (3.0, -3.0, 4.0), 500.0)
+    spot = {"spot_size": math.radians(50), "spot_blend": 0.3}
+    add_lamp(scene, "SPOT", (-3.0, -2.5, 4.5), 800.0, target=(-0.5, 0.0, 0.5), **spot)
+    return scene
+
+
+DONE_WHEN_SAMPLES = 32
+
+
+def check_done_when_scene_within_two_percent():
+    scene = build_done_when_scene()
+    cycles, result = render_compare(scene, samples=DONE_WHEN_SAMPLES)
+    err = masked_rel_mse(result.image, cycles, result.polygon_ids)
+    assert err < DONE_WHEN_REL_MSE, err
 
 
 CHECKS = {

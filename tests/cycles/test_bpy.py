@@ -10,6 +10,8 @@ NAMES = [
     "check_point_lamp_on_a_diffuse_plane",
     "check_spot_cone_edge_on_the_same_pixels",
     "check_user_render_settings_are_restored",
+    "check_principled_highlight_on_a_sphere",
+    "check_done_when_scene_within_two_percent",
 ]
 
 
