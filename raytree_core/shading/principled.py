@@ -109,7 +109,8 @@ def _lobe_tables(alpha: float, eta: float):
     grid = np.linspace(0.0, 1.0, N_MU)
     f = E * grid
     E_avg = 2.0 * float(np.sum((f[1:] + f[:-1]) * np.diff(grid)) / 2.0)  # trapezoids
-    return np.minimum(E, 1.0), s, float(E_avg)
+    # E is kept off 0 at grazing mu: the energy gain divides by it.
+    return np.clip(E, 1e-3, 1.0), s, float(E_avg)
 
 
 @dataclass
@@ -265,26 +266,24 @@ def reflected(lb, mat, N, V, L, n_dot_l):
     F D G / (4 cos_V)."""
     version = lb.version[mat]
     mu = np.clip(np.einsum("ij,ij->i", N, V), 1e-6, 1.0)
-    Hs = V + L
-    H = Hs / np.maximum(np.linalg.norm(Hs, axis=1), 1e-300)[:, None]
-    cos_nh = np.einsum("ij,ij->i", N, H)
-    cos_hi = np.clip(np.einsum("ij,ij->i", V, H), 0.0, 1.0)
-    a2 = lb.alpha2[mat]
-    lam_v, lam_l = ggx_lambda(a2, mu), ggx_lambda(a2, n_dot_l)
-    D = ggx_d(a2, cos_nh)
     out = np.zeros((len(mat), 3))
-    sharp = a2 <= np.where(version == 1, SHARP_ALPHA2[1], SHARP_ALPHA2[2])
+    sharp = lb.alpha2[mat] <= np.where(version == 1, SHARP_ALPHA2[1], SHARP_ALPHA2[2])
     for v in (2, 1):
         rows = np.nonzero((version == v) & ~sharp)[0]
         if len(rows) == 0:
             continue
-        m = mat[rows]
+        m, c, nl = mat[rows], mu[rows], np.clip(n_dot_l[rows], 1e-6, 1.0)
+        Hs = V[rows] + L[rows]
+        H = Hs / np.maximum(np.linalg.norm(Hs, axis=1), 1e-300)[:, None]
+        cos_hi = np.clip(np.einsum("ij,ij->i", V[rows], H), 0.0, 1.0)
+        a2 = lb.alpha2[m]
+        lam_v, lam_l = ggx_lambda(a2, c), ggx_lambda(a2, nl)
+        D = ggx_d(a2, np.einsum("ij,ij->i", N[rows], H))
         if v == 2:
-            f_g = _v2_lobes(lb, m, cos_hi[rows], 1.0 / (1.0 + lam_v[rows] + lam_l[rows]), mu[rows])
+            f_g = _v2_lobes(lb, m, cos_hi, 1.0 / (1.0 + lam_v + lam_l), c)
         else:
-            g_sep = 1.0 / ((1.0 + lam_v[rows]) * (1.0 + lam_l[rows]))
-            f_g = _v1_lobe(lb, m, cos_hi[rows], g_sep)
-        out[rows] = f_g * (D[rows] / (4.0 * mu[rows]))[:, None]
+            f_g = _v1_lobe(lb, m, cos_hi, 1.0 / ((1.0 + lam_v) * (1.0 + lam_l)))
+        out[rows] = f_g * (D / (4.0 * c))[:, None]
     l_dot_v = np.einsum("ij,ij->i", L, V)
     diffuse = np.where(version == 1, _burley(lb, mat, mu, n_dot_l, l_dot_v), 1.0)
     return out, diffuse

@@ -211,3 +211,26 @@ def _ellipse_irradiance(power, w, h, d, n=2000):
     radiance = power / (math.pi * math.pi * w * h / 4)
     dist2 = x * x + y * y + d * d
     return float(np.sum(radiance * d * d / dist2**2 * dA))
+
+
+@pytest.mark.parametrize(
+    "edge",
+    [
+        dict(roughness=0.0, ior=1e3, f0=[1, 1, 1]),
+        dict(roughness=1.0, ior=1e-3, f0=[0, 0, 0]),
+        dict(roughness=1e-4, ior=1.0, specular=1e3, metallic=1e3, metal_f0=[1, 1, 1]),
+        dict(roughness=0.5, ior=1.5, multiscatter=False, metal_f82=[0, 0, 0]),
+    ],
+)
+@pytest.mark.parametrize("version", [1, 2])
+def test_principled_values_at_the_edges_render_without_warnings(edge, version):
+    import warnings
+
+    spec = {"version": version, "f0": [0.04] * 3, "multiscatter": True, **edge}
+    mat = {"name": "edge", "albedo": [0.5] * 3, "principled": spec}
+    lamp = {"type": "point", "position": [0, 1, 2], "power_w": 1000}
+    scene = load_scene(_floor_scene(mat, [lamp], size=16))
+    with warnings.catch_warnings(), np.errstate(over="raise", invalid="raise", divide="raise"):
+        warnings.simplefilter("error")
+        image = render(scene, "A").image
+    assert np.all(np.isfinite(image)) and np.all(image >= 0)

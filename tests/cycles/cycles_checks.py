@@ -54,13 +54,7 @@ def plane_scene(kind, location, power, **lamp_settings):
     scene = bpy.context.scene
     scene.render.resolution_x, scene.render.resolution_y = W, H
     scene.render.resolution_percentage = 100
-    world = bpy.data.worlds.new("Black")
-    world.color = (0.0, 0.0, 0.0)
-    if world.node_tree is not None:
-        for node in world.node_tree.nodes:
-            if node.bl_idname == "ShaderNodeBackground":
-                node.inputs["Color"].default_value = (0, 0, 0, 1)
-    scene.world = world
+    black_world(scene)
     mat = make_cycles_scene.material(bpy, "Floor", "diffuse", (ALBEDO, ALBEDO, ALBEDO))
     me = bpy.data.meshes.new("Floor")
     me.from_pydata([(-10, -10, 0), (10, -10, 0), (10, 10, 0), (-10, 10, 0)], [], [(0, 1, 2, 3)])
