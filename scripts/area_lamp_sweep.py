@@ -49,6 +49,7 @@ def main():
     if min(ks) < 1 or args.reference_samples < 1:
         raise BadInput("--k values and --reference-samples must be >= 1")
     import bpy
+    import numpy as np
 
     open_blend(bpy, blend)
     if REPO not in sys.path:
@@ -66,12 +67,19 @@ def main():
     n = args.reference_samples
     reference, ref_s = cycles_image(bpy, cc, scene, calibrated.max_depth, n, 0)
     other, _ = cycles_image(bpy, cc, scene, calibrated.max_depth, n, 1)
-    rows = area_lamps.sweep(calibrated, reference, ks)
     ids = area_lamps.render(calibrated, "A").polygon_ids
+    # The polygon seen in most pixels (the floor of the sample): where no rough surface
+    # reflects another object, so what is left is the lamp's sampling.
+    most = int(np.bincount(ids[ids >= 0]).argmax())
+    regions = {"the polygon seen most (floor)": ids == most}
+    rows = area_lamps.sweep(calibrated, reference, ks, regions=regions)
     noise = metrics.image_errors(other, reference, ~metrics.silhouette_band(ids))["rel_mse"]
     print(f"{PROG}: Cycles {n} spp in {ref_s:.1f} s; two seeds differ by rel. MSE {noise:.2e}")
     for r in rows:
-        print(f"{PROG}: k={r['k']:3d}  rel. MSE {r['rel_mse']:.3e}  {r['seconds']:.3f} s CPU")
+        part = "  ".join(f"{name}: {v:.3e}" for name, v in r["regions"].items())
+        print(
+            f"{PROG}: k={r['k']:3d}  rel. MSE {r['rel_mse']:.3e}  {part}  {r['seconds']:.3f} s CPU"
+        )
     title = f"{os.path.basename(blend)}: Blender {bpy.app.version_string}, Cycles {n} spp"
     area_lamps.plot(rows, args.png, title, noise_floor=noise)
     print(f"{PROG}: wrote {args.png}")

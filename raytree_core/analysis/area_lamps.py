@@ -19,10 +19,11 @@ def with_area_samples(scene, k):
     return dataclasses.replace(scene, lights=lights)
 
 
-def sweep(scene, reference, ks, repeats=3):
-    """[{k, rel_mse, rel_mse_all, seconds}] of calibrated A at each k against ``reference``
-    ((H, W, 3) linear), silhouettes masked as the comparison's report masks them; seconds is
-    the best CPU time of ``repeats`` single-process renders."""
+def sweep(scene, reference, ks, repeats=3, regions=None):
+    """[{k, rel_mse, rel_mse_all, seconds, regions}] of calibrated A at each k against
+    ``reference`` ((H, W, 3) linear), silhouettes masked as the comparison's report masks them,
+    and over each of ``regions`` ({name: (H, W) bool}) too; seconds is the best CPU time of
+    ``repeats`` single-process renders."""
     rows, mask = [], None
     for k in ks:
         variant = with_area_samples(scene, k)
@@ -39,6 +40,10 @@ def sweep(scene, reference, ks, repeats=3):
                 "rel_mse": metrics.image_errors(result.image, reference, mask)["rel_mse"],
                 "rel_mse_all": metrics.image_errors(result.image, reference)["rel_mse"],
                 "seconds": best,
+                "regions": {
+                    name: metrics.image_errors(result.image, reference, mask & region)["rel_mse"]
+                    for name, region in (regions or {}).items()
+                },
             }
         )
     return rows
@@ -54,6 +59,8 @@ def plot(rows, path, title, noise_floor=None):
     ks = [r["k"] for r in rows]
     fig, (ax_e, ax_t) = plt.subplots(1, 2, figsize=(9, 3.4))
     ax_e.loglog(ks, [r["rel_mse"] for r in rows], "o-", label="calibrated A vs Cycles")
+    for name in rows[0].get("regions", {}):
+        ax_e.loglog(ks, [r["regions"][name] for r in rows], "s--", label=name)
     if noise_floor is not None:
         ax_e.axhline(noise_floor, color="grey", ls="--", label="Cycles noise floor")
     ax_e.set_xlabel("k (k x k shadow rays per area lamp)")
