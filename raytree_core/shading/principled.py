@@ -156,13 +156,27 @@ def build(materials) -> Lobes | None:
     if not entries or not any(entries):
         return None
     M = len(entries)
-    z1, z3 = np.zeros(M), np.zeros((M, 3))
+
+    def zeros(*shape):
+        return np.zeros((M, *shape))
+
+    tables = (M, N_MU)
     lb = Lobes(
-        np.zeros(M, dtype=np.int64), z1.copy(), z1.copy(), z3.copy(), np.ones(M), z1.copy(),
-        z3.copy(), z3.copy(), z1.copy(), np.ones((M, N_MU)), np.ones((M, N_MU)),
-        np.zeros((M, N_MU)), np.ones(M),
-        np.zeros(M, dtype=bool),
-    )  # fmt: skip
+        version=np.zeros(M, dtype=np.int64),
+        alpha2=zeros(),
+        specular=zeros(),
+        f0=zeros(3),
+        eta=np.ones(M),
+        metallic=zeros(),
+        metal_f0=zeros(3),
+        metal_b=zeros(3),
+        roughness=zeros(),
+        energy=np.ones(tables),
+        single=np.ones(tables),
+        s_albedo=np.zeros(tables),
+        e_avg=np.ones(M),
+        multiscatter=np.zeros(M, dtype=bool),
+    )
     for i, p in enumerate(entries):
         if p is None:
             continue

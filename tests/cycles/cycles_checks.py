@@ -232,7 +232,8 @@ def black_world(scene):
 def default_principled(name):
     """A new material as Blender makes it: the default Principled BSDF (roughness 0.5)."""
     mat = bpy.data.materials.new(name)
-    mat.use_nodes = True
+    if bpy.app.version < (5, 0, 0):  # 5.0 gives every new material its node tree
+        mat.use_nodes = True
     return mat
 
 
