@@ -115,7 +115,7 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         "2-core machine); the image is the same for any number",
     )
     area_samples: IntProperty(
-        name="Area Lamp Samples",
+        name="Area Samples",
         default=1,
         min=1,
         soft_max=16,

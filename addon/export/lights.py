@@ -106,7 +106,7 @@ def light_entry(obj, matrix, warnings, sphere):
 def calibrated_light(entry, obj, sun_distance=None, area_samples=1):
     """Adds ``power_w`` (and ``axis_cosine`` for a 3.x spot) to a lamp's contract entry; an
     area lamp also gets its ``shape`` and ``samples`` (k x k shadow rays, the add-on's Area
-    Lamp Samples).
+    Samples).
 
     Area: Blender 4.0+'s power (3.x's times pi / 4, as 4.0 converts old files); per square
     metre when not normalized. Sun: the power that gives its irradiance at the exported point's
