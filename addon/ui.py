@@ -40,6 +40,9 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         _glass_line(col, s)
         col.prop(s, "visibility")
         col.prop(s, "shading")
+        row = col.row()
+        row.active = s.shading == "CALIBRATED"
+        row.prop(s, "area_samples")
         col.prop(s, "workers")
         _world_rows(col, s, context.scene)
         col.prop(s, "emission_lights")

@@ -12,6 +12,8 @@ NAMES = [
     "check_spot_cone_edge_on_the_same_pixels",
     "check_user_render_settings_are_restored",
     "check_textured_plane_under_a_point_lamp",
+    "check_principled_highlight_on_a_sphere",
+    "check_done_when_scene_within_two_percent",
 ]
 
 
