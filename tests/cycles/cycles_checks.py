@@ -418,20 +418,29 @@ def check_principled_highlight_on_a_sphere():
     assert err < HIGHLIGHT_REL_MSE, err
 
 
-def plain_floor(name="Floor"):
-    """The floor's material: one function, so that a textured floor can stand in for it."""
-    return make_cycles_scene.material(bpy, name, "diffuse", (0.5, 0.45, 0.4))
+def textured_floor_material(floor):
+    """The floor's Principled BSDF (roughness 1) takes its Base Color from an Image Texture:
+    make_blend_samples' packed 8 x 8 sRGB checker, Linear, REPEAT, twice each way by the UVs."""
+    import make_blend_samples
+
+    img = make_blend_samples.checker_image("checker")
+    mat = make_blend_samples.textured("Floor", img, "PRINCIPLED", "Linear", "REPEAT")
+    make_blend_samples.set_uvs(floor, [(0, 0), (2, 0), (2, 2), (0, 2)])
+    floor.data.materials[0] = mat
 
 
-def build_done_when_scene(floor_material=plain_floor):
-    """A smooth-shaded sphere with the default Principled BSDF, a floor and a diffuse box
-    under a point lamp and a spot (radius 0), black world."""
+def build_done_when_scene():
+    """The issue's scene: a smooth-shaded sphere with the default Principled BSDF, an
+    image-textured floor and a diffuse box under a point lamp and a spot (radius 0), black
+    world."""
     reset()
     scene = bpy.context.scene
     make_cycles_scene.black_world(bpy, scene)
     smooth_sphere(scene, "Sphere", (-0.6, 0.3, 1.0), 1.0, default_principled("Default"))
     floor = [(-6, -6, 0), (6, -6, 0), (6, 6, 0), (-6, 6, 0)]
-    make_cycles_scene.mesh_object(bpy, scene, "Floor", floor, [(0, 1, 2, 3)], floor_material())
+    plain = make_cycles_scene.material(bpy, "Plain", "diffuse", (0.5, 0.45, 0.4))
+    obj = make_cycles_scene.mesh_object(bpy, scene, "Floor", floor, [(0, 1, 2, 3)], plain)
+    textured_floor_material(obj)
     box = make_cycles_scene.material(bpy, "Box", "diffuse", (0.2, 0.35, 0.7))
     x0, x1, y0, y1, h = 0.9, 1.9, -1.2, -0.2, 0.9
     corners = [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0)]
@@ -451,6 +460,8 @@ DONE_WHEN_SAMPLES = 32
 def check_done_when_scene_within_two_percent():
     scene = build_done_when_scene()
     cycles, result = render_compare(scene, samples=DONE_WHEN_SAMPLES)
+    # The floor really is textured: the exported scene samples the checker.
+    assert cc.export_both(bpy.context, [])[1].textures is not None, "the floor lost its texture"
     err = masked_rel_mse(result.image, cycles, result.polygon_ids)
     assert err < DONE_WHEN_REL_MSE, err
 
