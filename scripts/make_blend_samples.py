@@ -18,6 +18,8 @@ Samples:
                   here with numpy and packed into the .blend
   cornell_emissive  the Cornell box lit only by its emissive ceiling panel (emission lights on)
   glass_objects   a glass cube and slab over stripes, seen through at the raised depth 3
+  artist_sphere   a smooth-shaded sphere with the default Principled BSDF, a textured floor,
+                  a box, a point and a spot lamp, Blender's grey world; calibrated shading
 """
 
 from __future__ import annotations
@@ -348,6 +350,53 @@ def glass_objects():
     lamp("POINT", "Lamp", (1.0, -3.0, 4.5), energy=900.0)
 
 
+def smooth_sphere(name, radius, location, mats, segments=48, rings=24):
+    """A UV sphere (bmesh, no operator) with every face smooth-shaded."""
+    import bmesh
+
+    me = bpy.data.meshes.new(name)
+    bm = bmesh.new()
+    bmesh.ops.create_uvsphere(bm, u_segments=segments, v_segments=rings, radius=radius)
+    bm.to_mesh(me)
+    bm.free()
+    me.polygons.foreach_set("use_smooth", [True] * len(me.polygons))
+    for m in mats:
+        me.materials.append(m)
+    return mesh_object(name, None, None, location, data=me)
+
+
+def artist_sphere():
+    """What an artist's first scene carries: a smooth-shaded sphere with the default
+    Principled BSDF (roughness 0.5: a highlight), an image-textured floor, a diffuse box, a
+    point and a spot lamp, and Blender's default grey world; calibrated shading."""
+    scene = start("artist_sphere")
+    default = bpy.data.materials.new("Default")  # the default Principled BSDF, untouched
+    if bpy.app.version < (5, 0, 0):
+        default.use_nodes = True
+    smooth_sphere("Sphere", 1.0, (-0.6, 0.3, 1.0), [default])
+    floor = plane("floor", (12, 12), (0, 0, 0))
+    checker = checker_image("checker")
+    floor.data.materials.append(
+        textured("checker floor", checker, "PRINCIPLED", "Linear", "REPEAT")
+    )
+    set_uvs(floor, [(0, 0), (2, 0), (2, 2), (0, 2)])
+    box("box", (1, 1, 0.9), (1.4, -0.7, 0.45), mats=[material("blue box", (0.2, 0.35, 0.7))])
+    camera((1.0, -7.0, 3.2), (0, 0, 0.7), lens=50.0)
+    lamp("POINT", "Lamp", (3.0, -3.0, 4.0), energy=500.0)
+    spot = lamp("SPOT", "Spot", (-3.0, -2.5, 4.5), energy=800.0)
+    spot.data.spot_size, spot.data.spot_blend = math.radians(50), 0.3
+    aim(spot, (-0.5, 0.0, 0.5))
+    world = bpy.data.worlds.new("World")  # the factory startup's grey (0.0509)
+    world.color = (0.0509, 0.0509, 0.0509)
+    if world.node_tree is not None:
+        for node in world.node_tree.nodes:
+            if node.bl_idname == "ShaderNodeBackground":
+                node.inputs["Color"].default_value = (0.0509, 0.0509, 0.0509, 1.0)
+    scene.world = world
+    scene.raytree.shading = "CALIBRATED"
+    return scene
+
+
 SAMPLES = {
     f.__name__: f
     for f in (
@@ -358,6 +407,7 @@ SAMPLES = {
         textured_floor,
         cornell_emissive,
         glass_objects,
+        artist_sphere,
     )
 }
 

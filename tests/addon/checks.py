@@ -797,6 +797,7 @@ BLEND_SAMPLES = (
     "textured_floor",
     "cornell_emissive",
     "glass_objects",
+    "artist_sphere",
 )
 
 
@@ -812,6 +813,8 @@ def check_blend_samples_open_and_match_their_json():
         data = images.with_files(exported(), path, None)  # (small images are written inline)
         with open(path, encoding="utf-8") as fh:
             saved = json.load(fh)
+        if bpy.app.version >= (4, 0, 0):
+            _drop_versioned(data, saved)
         assert _close(data, saved), f"{name}: this Blender exports differently from the JSON"
         core.load_scene(saved)
 
@@ -869,6 +872,20 @@ def check_smooth_sphere_exports_blenders_corner_normals_and_renders_smoothly():
     jumps = scenekit.facet_jumps(smooth.image, smooth.polygon_ids)
     assert len(jumps_flat) > 20
     assert np.median(jumps) < 0.1 * np.median(jumps_flat), (np.median(jumps), np.median(jumps_flat))
+
+
+def _drop_versioned(data, saved):
+    """Drops, from both, what 3.4 (which made the samples) and 4.0+ export differently by
+    design: the Principled BSDF, rebuilt in 4.0 (its lobes, docs/cycles.md, and the paper's ks
+    of a glossy one, docs/addon.md "Materials"), and the spot's axis cosine, which only Cycles
+    before 4.0 applies. Everything else must be the same."""
+    for entry, old in zip(data["materials"], saved["materials"], strict=False):
+        glossy = old.get("principled", {}).get("roughness", 1.0) < 1.0
+        for key in ("principled",) + (("ks",) if glossy else ()):
+            entry.pop(key, None)
+            old.pop(key, None)
+    for entry in data["lights"] + saved["lights"]:
+        entry.pop("axis_cosine", None)
 
 
 def _close(a, b, tol=1e-5):
