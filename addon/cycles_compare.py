@@ -32,7 +32,7 @@ from bpy.props import BoolProperty, IntProperty, StringProperty
 
 from . import jobs
 from . import report_folder as folders
-from .core import core
+from .core import core, limits
 from .cycles_report import (
     DEFAULT_SAMPLES,
     MESH,
@@ -289,7 +289,9 @@ def comparison_steps(
     warnings = []
     paper, calibrated = export_both(context, warnings)
     scenes = {"paper": paper, "calibrated": calibrated}
-    raytree_runs = yield ("job", (jobs.raytree_renders_child, (scenes, mesh)))
+    search = limits.comparison_search(calibrated)  # C and D where brute force would be slow
+    warnings.append(f"RayTree: {limits.comparison_note(calibrated, search)}")
+    raytree_runs = yield ("job", (jobs.raytree_renders_child, (scenes, mesh, search)))
     series = {}
     for text in render_cycles_series(
         scene, calibrated.max_depth, samples, reference_samples, series
@@ -360,7 +362,8 @@ def estimate(context, samples, reference_samples, mesh=MESH):
     Cycles' from two trial renders at the full size, 1 and 4 samples: a fixed cost per render
     (scene sync, BVH) plus a cost per sample, times the comparison's renders and samples."""
     (data,), _ = export_for_render(context, ("calibrated",))
-    rt_seconds, _ = raytree_estimate(data, [mesh], renders=[("A", 1), ("B", mesh)])
+    search = limits.comparison_search(core.load_scene(data))
+    rt_seconds, _ = raytree_estimate(data, [mesh], [("A", 1), ("B", mesh)], search=search)
     trial = {}
     for _ in render_cycles_series(context.scene, data["max_depth"], [4], 1, trial):
         pass

@@ -59,15 +59,16 @@ def check_same_size(reference, raytree_runs):
 # ---------------------------------------------------------------- RayTree's renders
 
 
-def render_raytree(scenes, mesh=MESH, cancelled=None):
+def render_raytree(scenes, mesh=MESH, cancelled=None, search=None):
     """Each of (paper, calibrated) x (A, B n=mesh): records with image, ids and wall time.
-    Plain data in and out (a job's thread runs it); ``cancelled`` polled by every render."""
+    Plain data in and out (a job's thread runs it); ``cancelled`` polled by every render;
+    ``search`` ("octree": A is then C, B is D) is core.render's."""
     runs = []
     for shading, scene in scenes.items():
         for algorithm in ("A", "B"):
             kwargs = {"mesh": mesh} if algorithm == "B" else {}
             t0 = time.perf_counter()
-            result = core.render(scene, algorithm, cancel=cancelled, **kwargs)
+            result = core.render(scene, algorithm, cancel=cancelled, search=search, **kwargs)
             seconds = time.perf_counter() - t0
             label = algorithm if algorithm == "A" else f"B n={mesh}"
             runs.append(

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+
 import bpy
 
 from . import jobs, viewport
@@ -12,6 +14,7 @@ from .rendering import (
     RenderFailed,
     blender_result,
     border_region,
+    long_render_note,
     prepare,
     run_core,
     to_rgba_bottom_up,
@@ -55,6 +58,8 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
             return
         for text in warnings:
             self.report({"WARNING"}, f"RayTree: {text}")
+        search = "octree" if settings.octree_search else None
+        self._announce(core_scene, algorithm, mesh, settings.workers, search)
 
         def progress(fraction, phase):
             self.update_progress(fraction)
@@ -62,7 +67,14 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
 
         try:
             result = run_core(
-                core_scene, algorithm, mesh, progress, self.test_break, settings.workers, region
+                core_scene,
+                algorithm,
+                mesh,
+                progress,
+                self.test_break,
+                settings.workers,
+                region,
+                search,
             )
         except core.RenderCancelled:
             LAST["status"] = "cancelled"
@@ -77,6 +89,16 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
         self.update_stats("", f"Algorithm {label} | {rays:,} rays | {seconds:.2f} s")
         LAST.update(status="ok", scene=data, result=result, warnings=warnings, label=label)
         LAST.update(region=region, **blender_result(result, region, depsgraph.scene.render))
+
+    def _announce(self, core_scene, algorithm, mesh, workers, search):
+        """Before a brute-force render that will take long: how long, as an estimate, and what
+        C or D would take, in Blender's report line and the render window's status."""
+        note = LAST["estimate"] = long_render_note(core_scene, algorithm, mesh, workers, search)
+        if note is not None:
+            self.report({"WARNING"}, f"RayTree: {note}")
+            self.update_stats("", f"RayTree: {note}")
+            if bpy.app.background:  # a headless render (scripts/render_blend.py) says it first
+                print(f"RayTree: {note}", file=sys.stderr, flush=True)
 
     def _write_result(self, result, region):
         """The region's pixels (the whole frame without one) into Blender's Render Result,

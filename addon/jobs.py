@@ -194,9 +194,10 @@ def in_process(fn, *args, on_message=None):
     return work
 
 
-def compare_mesh_sizes_child(emit, data, sizes, folder):
+def compare_mesh_sizes_child(emit, data, sizes, folder, search=None):
     """The mesh-size comparison (the core's), in the job's process: every render's image
-    emitted as it comes, the report written into ``folder``."""
+    emitted as it comes, the report written into ``folder``; ``search``: its renders' search
+    (limits.comparison_search)."""
     from .core import compare
     from .mesh_plot import plot_function
 
@@ -207,12 +208,14 @@ def compare_mesh_sizes_child(emit, data, sizes, folder):
         plot=plot_function(),
         progress=lambda fraction, text: emit("progress", fraction, text),
         on_result=lambda alg, n, result: emit("image", alg, n, result.image),
+        search=search,
     )
 
 
-def raytree_renders_child(emit, scenes, mesh):
-    """The Cycles comparison's four RayTree renders, in the job's process."""
+def raytree_renders_child(emit, scenes, mesh, search=None):
+    """The Cycles comparison's four RayTree renders, in the job's process (over ``search``,
+    limits.comparison_search's choice: the octree on a big scene)."""
     from .cycles_report import render_raytree
 
     emit("progress", 0.0, "RayTree renders")
-    return render_raytree(scenes, mesh)
+    return render_raytree(scenes, mesh, search=search)

@@ -17,7 +17,7 @@ from bpy.props import BoolProperty, StringProperty
 
 from . import jobs
 from . import report_folder as folders
-from .core import compare, core
+from .core import compare, core, limits
 from .mesh_plot import plot_function
 from .operators import export_for_render
 from .props import image_name, label, needs_mesh
@@ -62,12 +62,13 @@ def _shrunk(data, pixels=TRIAL_PIXELS):
     return small, (w * h) / (sw * sh)
 
 
-def estimate(data, sizes, budget=TRIAL_BUDGET_S, renders=None):
+def estimate(data, sizes, budget=TRIAL_BUDGET_S, renders=None, search=None):
     """What the comparison will cost, from a trial: the same renders on a copy of the scene
     about 64 x 48 pixels large, as many as fit in ``budget`` seconds (the rest priced as A, the
     dearest), scaled by the pixel count (a render's cost grows with its rays, one or more per
-    pixel). ``renders``: (algorithm, n) pairs, the comparison's by default. Returns (seconds,
-    one line saying how it was estimated)."""
+    pixel). ``renders``: (algorithm, n) pairs, the comparison's by default; ``search``, the
+    comparison's (limits.comparison_search). Returns (seconds, one line saying how it was
+    estimated)."""
     renders = configs(sizes) if renders is None else renders
     small, factor = _shrunk(data)
     scene = core.load_scene(small)
@@ -76,7 +77,7 @@ def estimate(data, sizes, budget=TRIAL_BUDGET_S, renders=None):
         if time.perf_counter() - t_start > budget and times:
             break
         t0 = time.perf_counter()
-        core.render(scene, alg, mesh=max(n, 2))
+        core.render(scene, alg, mesh=max(n, 2), search=search)
         times[alg, n] = time.perf_counter() - t0
     todo = len(renders) - len(times)
     seconds = (sum(times.values()) + todo * times["A", 1]) * factor
@@ -113,7 +114,7 @@ def summary_lines(results):
     return lines
 
 
-def comparison_work(scene, sizes, folder, done):
+def comparison_work(scene, sizes, folder, done, search=None):
     """The comparison as a job's work (addon/jobs.py): plain data in, plain data out; each
     render's image is appended to ``done`` for the main thread to put into Blender."""
 
@@ -126,6 +127,7 @@ def comparison_work(scene, sizes, folder, done):
             progress=progress,
             on_result=lambda alg, n, result: done.append((alg, n, result.image)),
             cancel=cancelled,
+            search=search,
         )
 
     return work
@@ -207,11 +209,13 @@ class RAYTREE_OT_compare_mesh_sizes(BackgroundComparison, bpy.types.Operator):
         if setup is None:
             return {"CANCELLED"}
         sizes, _, scene, data = setup
-        seconds, how = estimate(data, sizes)
+        search = limits.comparison_search(scene)
+        seconds, how = estimate(data, sizes, search=search)
         cam = data["camera"]
         text = (
             f"{len(configs(sizes))} renders of {cam['width']} x {cam['height']} px, "
             f"{len(scene.polygons):,} polygons: about {duration(seconds)}|{how}"
+            f"|{limits.comparison_note(scene, search)}"
         )
         return self.confirm(context, text, 460)
 
@@ -220,6 +224,8 @@ class RAYTREE_OT_compare_mesh_sizes(BackgroundComparison, bpy.types.Operator):
         if setup is None:
             return {"CANCELLED"}
         sizes, folder, scene, data = setup
+        search = limits.comparison_search(scene)
+        self.report({"INFO"}, f"RayTree: {limits.comparison_note(scene, search)}")
         self._folder = folder
         done = self._done = []  # the job's thread sees this list, never the operator
         if self.background and context.window is not None:
@@ -229,12 +235,13 @@ class RAYTREE_OT_compare_mesh_sizes(BackgroundComparison, bpy.types.Operator):
                 data,
                 sizes,
                 folder,
+                search,
                 on_message=lambda message: done.append(message[1:]),
             )
             self._job = jobs.Job(work).start()
             self.start_ui(context)
             return {"RUNNING_MODAL"}
-        self._job = jobs.Job(comparison_work(scene, sizes, folder, done))
+        self._job = jobs.Job(comparison_work(scene, sizes, folder, done, search))
         # Blocking (scripts, background mode): the same work, in this thread.
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)

@@ -114,6 +114,12 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         description="Worker processes that grow the ray trees (2 uses both cores of a "
         "2-core machine); the image is the same for any number",
     )
+    octree_search: BoolProperty(
+        name="Octree for A and B",
+        default=False,
+        description="A's and B's image coherence over the octree (A is then C, B is D: the "
+        "same image, far faster on big meshes); off: the paper's brute force",
+    )
     shading: EnumProperty(
         name="Shading",
         items=[

@@ -9,7 +9,7 @@ import time
 import bpy
 import numpy as np
 
-from .core import core
+from .core import core, limits, table
 from .export import ExportError, export_scene
 from .props import CORE_ALGORITHM, needs_mesh
 
@@ -38,11 +38,14 @@ def prepare(depsgraph, warnings):
     return data, scene
 
 
-def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1, region=None):
+def run_core(
+    scene, algorithm, mesh, progress=None, cancel=None, workers=1, region=None, search=None
+):
     """core.render with RayTree's cancel flag and progress hooks; the algorithm as the enum
     identifier ('A', 'B', 'B_ADAPTIVE'). ``workers`` > 1 renders on that many worker
     processes (plain Python processes: the core never needs bpy, algorithms/parallel.py).
-    ``region`` (row0, row1, col0, col1), e.g. border_region's, renders only those pixels."""
+    ``region`` (row0, row1, col0, col1), e.g. border_region's, renders only those pixels;
+    ``search`` ("octree": the setting "Octree for A and B") replaces the algorithm's own."""
 
     def on_progress(fraction, phase):
         if progress is not None:
@@ -58,6 +61,8 @@ def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1, regi
         kwargs["workers"] = int(workers)
     if needs_mesh(algorithm):
         kwargs["mesh"] = int(mesh)
+    if search is not None:
+        kwargs["search"] = search
     if region is not None and tuple(region) != (0, scene.camera.height, 0, scene.camera.width):
         kwargs["region"] = tuple(region)
     t0 = time.perf_counter()
@@ -67,6 +72,15 @@ def run_core(scene, algorithm, mesh, progress=None, cancel=None, workers=1, regi
         CANCEL.clear()
     result.stats.setdefault("wall_seconds", time.perf_counter() - t0)
     return result
+
+
+def long_render_note(scene, algorithm, mesh, workers=1, search=None):
+    """The core's estimate line (limits.estimate_time) for a brute-force render that will take
+    long, e.g. "A on 70,000 polygons: about 16 min ...; C (octree) would take about 12 s";
+    None for any other render."""
+    spec = table.with_search(table.algorithm(CORE_ALGORITHM[algorithm]), search)
+    found = limits.estimate_time(scene, spec, int(mesh), max(1, int(workers)))
+    return None if found is None else found.line().replace(": --algorithm", ": choose")
 
 
 def border_region(render, camera):

@@ -39,6 +39,7 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         col.prop(s, "visibility")
         col.prop(s, "shading")
         col.prop(s, "workers")
+        col.prop(s, "octree_search")
         col.prop(s, "ambient")
         col.prop(s, "background")
         r = context.scene.render

@@ -1,10 +1,12 @@
 """Error against run time for Algorithm B's mesh sizes n.
 
     python scripts/compare_mesh_sizes.py SCENE.json [--sizes 2,3,4,5,6,7,8] [--out DIR]
-        [--width W --height H] [--repeats K] [--no-adaptive]
+        [--width W --height H] [--repeats K] [--no-adaptive] [--search auto|brute-force|octree]
 
 Renders A once and B and B-adaptive for each n, and writes DIR/results.json, DIR/report.md,
-DIR/error_vs_time.png (matplotlib) and a difference heat map per render.
+DIR/error_vs_time.png (matplotlib) and a difference heat map per render. On a scene of more
+than limits.COMPARE_OCTREE_POLYGONS polygons (``--search auto``) the renders run over the octree
+(A is then C, B is D), and the script says so.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import sys
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from raytree_core import SceneError, load_scene  # noqa: E402
+from raytree_core.algorithms.limits import comparison_note, comparison_search  # noqa: E402
 from raytree_core.analysis.compare import DEFAULT_SIZES, compare_mesh_sizes  # noqa: E402
 from raytree_core.io.cliutil import OneLineParser, UsageError, error  # noqa: E402
 
@@ -100,6 +103,12 @@ def _parser() -> OneLineParser:
     p.add_argument("--height", type=int)
     p.add_argument("--repeats", type=int, default=1, help="time each render K times, keep the best")
     p.add_argument("--no-adaptive", action="store_true")
+    p.add_argument(
+        "--search",
+        choices=("auto", "brute-force", "octree"),
+        default="auto",
+        help="the renders' search: auto (the octree on big scenes), brute-force, octree",
+    )
     return p
 
 
@@ -148,6 +157,9 @@ def main(argv=None) -> int:
         print(f"{PROG}: matplotlib is not installed: no error_vs_time.png", file=sys.stderr)
         plot = None
 
+    search = {"auto": comparison_search(scene), "octree": "octree"}.get(args.search)
+    print(f"{PROG}: {comparison_note(scene, search)}", file=sys.stderr)
+
     def progress(f, what):
         print(f"{PROG}: {f * 100:5.1f}% {what}", file=sys.stderr)
 
@@ -159,6 +171,7 @@ def main(argv=None) -> int:
         repeats=args.repeats,
         plot=plot,
         progress=progress,
+        search=search,
     )
     with open(os.path.join(args.out, "report.md")) as fh:
         print(fh.read())

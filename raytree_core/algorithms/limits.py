@@ -27,12 +27,21 @@ every algorithm, 320x240 to 1920x1080, docs/reliability.md):
 
 A tree that really branches at every hit down to a depth beyond 8 can need more than its
 chunk's share; a MemoryError that still happens is reported as such (exit status 1 in the CLI).
+
+Time: before a brute-force render (A, B, B-adaptive) that looks long (``LONG_PAIRS`` pixel x
+polygon products or more), ``estimate_time`` times the search on a sample of the camera's rays
+and multiplies by the rays the render will shoot (the covered share of the pixels, a shadow ray
+per lamp, the reflected and transmitted rays of the hits that have them); when that is over
+``LONG_SECONDS`` it times the octree the same way (its build included), so that the CLI and
+the add-on can say, as an estimate, how long A would take and what C or D would take instead.
 """
 
 from __future__ import annotations
 
 import os
 import re
+import time
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -157,3 +166,147 @@ def check_memory(scene, workers: int = 1, octree: bool = False, limit="auto") ->
             f"{_gb(need)} of memory, over the limit of {_gb(limit)} ({source})"
         )
     return need
+
+
+LONG_SECONDS = 60.0  # a brute-force render estimated longer than this is announced
+LONG_PAIRS = 10**8  # pixels x polygons below this: seconds at most, no estimate (issue figures)
+SAMPLE_PAIRS = 8_000_000  # ray x polygon pairs of the brute force's timed sample
+SAMPLE_RAYS = (16, 2048)  # the fewest and the most sampled rays of the brute force
+OCTREE_SAMPLE_RAYS = 8192  # the octree's sample: its cost per ray falls with the batch
+B_ROOTS = 0.9  # B's rays against A's where it is estimated: dense meshes (0.93 measured, 10k)
+# The sample's seconds per ray against a whole render's (CPU time, scanned_scene 3k-70k
+# polygons, 160x120 to 640x480): random rays cost more than a render's coherent chunks, whose
+# primary visibility is found on the screen, not by rays.
+CALIBRATION = {"brute force": 1 / 3.0, "octree": 1 / 1.8}
+
+
+@dataclass
+class TimeEstimate:
+    """An estimate, in seconds, of a render's time on ``workers`` processes (``octree``: what
+    the octree variant would take, None when it was not timed)."""
+
+    algorithm: str
+    polygons: int
+    workers: int
+    seconds: float
+    octree: float | None = None
+    octree_algorithm: str = "C"
+
+    def line(self) -> str:
+        text = (
+            f"{self.algorithm} on {self.polygons:,} polygons: about "
+            f"{duration(self.seconds)} on {self.workers} worker(s) (an estimate)"
+        )
+        if self.octree is not None:
+            text += (
+                f"; {self.octree_algorithm} (octree) would take about "
+                f"{duration(self.octree)}: --algorithm {self.octree_algorithm}"
+            )
+        return text
+
+
+def duration(seconds: float) -> str:
+    """``seconds`` as a person says it: 15 s, 4 min, 2 h."""
+    if seconds < 90:
+        return f"{max(1, round(seconds))} s"
+    if seconds < 90 * 60:
+        return f"{round(seconds / 60)} min"
+    return f"{seconds / 3600:.1f} h".replace(".0 h", " h")
+
+
+def _sample_rays(scene, count: int):
+    from ..geometry.rays import Rays
+
+    cam = scene.camera
+    rng = np.random.default_rng(1987)  # the same sample every time: the same estimate
+    flat = rng.integers(0, cam.width * cam.height, size=count)
+    rows, cols = np.divmod(flat, cam.width)
+    return Rays.make(cam.eye, cam.directions(rows, cols))
+
+
+def _seconds_per_ray(search, rays, scene) -> tuple[float, np.ndarray]:
+    """Seconds per ray of ``search``: the sample's nearest hits, then a shadow ray from each
+    hit to every lamp (most of a render's rays, and most of its time, are shadow rays)."""
+    from ..accel.culling import CullingCounters
+    from ..geometry.rays import Rays
+
+    counters = CullingCounters()
+    t0 = time.process_time()  # CPU time: the same on a busy machine as on a quiet one
+    poly, t = search.intersect(rays, counters)
+    hit = poly >= 0
+    point = rays.origin[hit] + rays.direction[hit] * t[hit, None]
+    kt = scene.materials.kt[scene.polygons.material]
+    shot = len(rays)
+    for light in scene.lights:
+        to_light = light.position - point
+        dist = np.linalg.norm(to_light, axis=1)
+        d = to_light / np.maximum(dist, 1e-12)[:, None]
+        search.transmittance(Rays.make(point, d, dist, skip=poly[hit]), kt, counters)
+        shot += len(point)
+    return (time.process_time() - t0) / shot, poly
+
+
+def _rays_per_pixel(scene, hit_polygons: np.ndarray) -> float:
+    """Rays per pixel: the primary ray where a polygon is seen, a shadow ray per lamp, and a
+    reflected or transmitted ray per level of depth where the material has ks or kt."""
+    hits = hit_polygons[hit_polygons >= 0]
+    if len(hits) == 0:
+        return 1.0
+    mat = scene.polygons.material[hits]
+    m = scene.materials
+    branching = (m.ks[mat] > 0).astype(float) + (m.kt[mat] > 0)
+    deeper = 1.0 + float(branching.mean()) * max(0, scene.max_depth - 1)
+    return len(hits) / len(hit_polygons) * (1 + len(scene.lights)) * deeper
+
+
+def estimate_time(scene, spec, mesh: int = 4, workers: int = 1, long=LONG_SECONDS):
+    """A TimeEstimate of a brute-force render (``spec``: table.Algorithm) or None when the
+    render is short (under LONG_PAIRS, or estimated under ``long`` seconds) or not a brute
+    force. Timed: a sample of the camera's rays on the brute force, then, for a long one, on
+    the octree (module doc)."""
+    from ..accel import MIN_POLYGONS, make_search
+    from ..accel.brute_force import BruteForce
+    from .table import TABLE
+
+    cam = scene.camera
+    n, pixels = len(scene.polygons), int(cam.width) * int(cam.height)
+    if spec.search != "brute force" or n * pixels < LONG_PAIRS:
+        return None
+    lo, hi = SAMPLE_RAYS
+    rays = _sample_rays(scene, int(np.clip(SAMPLE_PAIRS // max(1, n), lo, hi)))
+    per_ray, poly = _seconds_per_ray(BruteForce(scene.polygons), rays, scene)
+    share = B_ROOTS if spec.base == "B" and mesh > 1 else 1.0
+    total = pixels * share * _rays_per_pixel(scene, poly)
+    seconds = total * per_ray * CALIBRATION["brute force"] / workers
+    if seconds < long:
+        return None
+    t0 = time.process_time()
+    octree = make_search(scene.polygons, MIN_POLYGONS)
+    build = time.process_time() - t0
+    per_ray_octree, _ = _seconds_per_ray(octree, _sample_rays(scene, OCTREE_SAMPLE_RAYS), scene)
+    other = next(a.name for a in TABLE if a.base == spec.base and a.search == "octree")
+    octree_seconds = build + total * per_ray_octree * CALIBRATION["octree"] / workers
+    return TimeEstimate(spec.name, n, workers, seconds, octree_seconds, other)
+
+
+# Comparisons (mesh sizes, Cycles) over the octree above this many polygons: brute force takes
+# twice C's time there and grows with the count (A/C, CPU time, scanned_scene at 160x120: 0.35
+# at 109 polygons, 0.59 at 301, 1.9 at 973; 4.5 at 3,073 and 14 at 10,093, docs/performance.md).
+COMPARE_OCTREE_POLYGONS = 1000
+
+
+def comparison_search(scene) -> str | None:
+    """The search a comparison's renders use: "octree" (A is then C, B is D) on a scene of more
+    than COMPARE_OCTREE_POLYGONS polygons, None (the paper's brute force) otherwise."""
+    return "octree" if len(scene.polygons) > COMPARE_OCTREE_POLYGONS else None
+
+
+def comparison_note(scene, search) -> str:
+    """The line a comparison says about its search."""
+    n = len(scene.polygons)
+    if search == "octree":
+        return (
+            f"{n:,} polygons: A and B over the octree (that is C and D), brute force would be "
+            f"slow above {COMPARE_OCTREE_POLYGONS:,}"
+        )
+    return f"{n:,} polygons: A and B by brute force, as the paper"

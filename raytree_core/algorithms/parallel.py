@@ -16,8 +16,11 @@ Design:
   both cores busy. Every task runs ``run_task``, in a worker, in the caller or on a Dask
   cluster (cluster.py) alike.
 * Workers start only for a job worth it: the caller runs the first tasks itself, timed, and
-  starts them when what is left would take more than GAIN_SECONDS here; it goes on working
-  while they start.
+  starts them when what is left would take more than GAIN_SECONDS here (for the primary
+  visibility, the ray trees that follow count too: they cost at least as much). The caller is
+  one of the ``workers``: it starts ``workers - 1`` processes and keeps taking tasks itself, so
+  that two workers are two busy processes on two cores, not three, and one scene fewer goes
+  through a pipe. The last tiles are smaller (TAIL_SPLIT) so that the processes finish together.
 * The interpreter. ``spawn`` runs ``sys.executable``; inside Blender that is Blender itself, or
   (Debian's Blender) whatever ``python3.X`` comes first on the PATH, which may be another
   installation whose numpy does not load. The worker's interpreter is, in order: the
@@ -66,6 +69,8 @@ TILES_PER_WORKER = 16
 MIN_TILE = 1024  # roots
 PRIMARY_SHARES_PER_WORKER = 4  # tasks of primary visibility per worker
 AHEAD = 2  # tasks handed to a worker at once while the caller works too
+TAIL_SPLIT = 4  # the last tiles (TAIL_TILES per worker) are this many times smaller
+TAIL_TILES = 2
 HEARTBEAT_SECONDS = 0.5  # a worker tells the caller it runs, this often
 NO_PROGRESS_SECONDS = 60.0  # silence after which a worker is declared stuck (env overrides)
 START_SECONDS = 60.0  # the watchdog's limit for a worker never heard from yet
@@ -316,8 +321,7 @@ class TilePool:
             return colour, signature
         origin = np.asarray(origin, dtype=np.float64)
         one_origin = origin.shape == (3,)  # (the eye: sent once per tile, not once per root)
-        size = self.tile_size(n)
-        tiles = [(s, min(n, s + size)) for s in range(0, n, size)]
+        tiles = _cut(n, self.tile_size(n), self.workers)
         tasks = [
             ("trace", (origin if one_origin else origin[s:e], direction[s:e], poly[s:e], t[s:e]))
             for s, e in tiles
@@ -342,11 +346,23 @@ class TilePool:
             pix, poly = result  # a pixel is in one band, so in one share
             ids[pix] = poly
 
-        self._run(tasks, store, ctx, (0.0, 0.05), "primary rays")
+        # The ray trees grown from these pixels cost at least as much as finding them (every
+        # visible pixel shades, with a shadow ray per lamp): counted when deciding to start.
+        self._run(tasks, store, ctx, (0.0, 0.05), "primary rays", after=1.0)
         return ids.reshape(cam.height, cam.width)
 
-    def _run(self, tasks, store, ctx, fraction, phase):
+    def _run(self, tasks, store, ctx, fraction, phase, after=0.0):
         raise NotImplementedError
+
+
+def _cut(n: int, size: int, workers: int) -> list[tuple[int, int]]:
+    """Tiles (start, end) of ``n`` roots: ``size`` each, but the last TAIL_TILES x ``workers``
+    tiles' worth cut TAIL_SPLIT times finer, so that the processes finish close together
+    (the tail's imbalance is a small tile, not a big one). Any cut gives the same image."""
+    tail = min(n, TAIL_TILES * workers * size)
+    small = max(1, size // TAIL_SPLIT)
+    head = [(s, min(n - tail, s + size)) for s in range(0, n - tail, size)]
+    return head + [(s, min(n, s + small)) for s in range(n - tail, n, small)]
 
 
 class _Sender:
@@ -380,8 +396,10 @@ class _Sender:
 
 
 class WorkerPool(TilePool):
-    """``workers`` local processes that grow the ray trees of tiles of roots (and the bands of
-    primary visibility). They start only when a job turns out to be worth it (``_run``).
+    """``workers`` that grow the ray trees of tiles of roots (and the bands of primary
+    visibility): the caller and ``workers - 1`` local processes (all ``workers`` of them as
+    processes when GAIN_SECONDS is 0: every task on a process). They start only when a job
+    turns out to be worth it (``_run``).
 
     An executor (concurrent.futures) would do the handing out; this pool is kept for what an
     executor cannot do: stop a running task within a poll (on a cancel, the processes are
@@ -398,6 +416,7 @@ class WorkerPool(TilePool):
         self.ready: set[int] = set()  # workers heard from at least once
         self.senders: list[_Sender] = []
         self.started = False
+        self.caller_shares = True  # the caller takes tasks once the processes run, too
 
     def start(self) -> None:
         """Starts the processes (once); each gets the scene and the search through its pipe,
@@ -405,9 +424,10 @@ class WorkerPool(TilePool):
         if self.started:
             return
         self.started = True
+        self.caller_shares = GAIN_SECONDS > 0
         ctx = spawn_context()
         try:
-            for w in range(self.workers):
+            for w in range(self.workers - 1 if self.caller_shares else self.workers):
                 parent, child = ctx.Pipe()
                 p = ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
                 self.procs.append(p)
@@ -447,17 +467,19 @@ class WorkerPool(TilePool):
         self.procs, self.conns, self.senders = [], [], []
         self.ready = set()
 
-    def _run(self, tasks, store, ctx, fraction, phase):
+    def _run(self, tasks, store, ctx, fraction, phase, after=0.0):
         """Hands the tasks out until all are done; ``store(k, result)`` takes the result of
         task k, the counts go to ``ctx.stats``. Polls ``cancel`` (``ctx.monitor``) and watches
         for dead and silent workers all the while.
 
         The processes start only when the job is worth it: until then the caller runs the tasks
         itself, timing them, and starts the workers once the tasks left would take more than
-        GAIN_SECONDS here. While they start (importing numpy, receiving the scene) the caller
-        goes on with tasks of its own; once every worker has been heard from, it only hands
-        out tasks (up to AHEAD per worker, so that none waits for the next one)."""
+        GAIN_SECONDS here (``after``: the work that follows, as a multiple of this job's, counts
+        too). While they start (importing numpy, receiving the scene) and afterwards the caller
+        goes on with tasks of its own, handing out up to AHEAD per worker between them so that
+        none waits for its next one."""
         run = _Run(self, tasks, store, ctx, fraction, phase)
+        run.after = after
         try:
             while run.done < len(tasks):
                 ctx.monitor.check()
@@ -482,14 +504,15 @@ class WorkerPool(TilePool):
             return False
         if not self.started:
             spent, done = run.local_seconds, run.done
-            return done == 0 or spent / done * len(run.pending) < GAIN_SECONDS
-        return len(self.ready) < self.workers
+            left = len(run.pending) + run.after * len(run.tasks)
+            return done == 0 or spent / done * left < GAIN_SECONDS
+        return self.caller_shares or len(self.ready) < len(self.procs)
 
     def _hand_out(self, run) -> None:
         # Two tasks each while the caller works (it hands out nothing during its own task);
-        # one afterwards, so that the last tiles go to whichever worker is free.
-        ahead = 1 if len(self.ready) == self.workers else AHEAD
-        for w in range(self.workers):
+        # one once it only waits, so that the last tiles go to whichever worker is free.
+        ahead = AHEAD if self.caller_shares or len(self.ready) < len(self.procs) else 1
+        for w in range(len(self.procs)):
             while run.pending and len(run.busy[w]) < ahead:
                 k = run.pending.popleft()
                 run.busy[w].append(k)

@@ -14,7 +14,7 @@ from .algorithm_a import render_a
 from .context import RenderContext
 from .limits import check_memory, check_workers
 from .stats import Monitor, RenderStats
-from .table import NAMES
+from .table import NAMES, with_search
 from .table import algorithm as algorithm_row
 
 ALGORITHMS = NAMES
@@ -38,6 +38,7 @@ def render(
     memory_limit="auto",
     region=None,
     scheduler: str | None = None,
+    search: str | None = None,
     **options,
 ):
     """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
@@ -53,11 +54,13 @@ def render(
     raised when it is over ``memory_limit`` (bytes, None for no limit; "auto":
     RAYTREE_MEMORY_LIMIT or the memory the machine has available). ``scheduler`` (a Dask
     scheduler's address, "tcp://host:8786") runs the same tasks on that Dask cluster instead
-    (cluster.py).
+    (cluster.py). ``search`` ("brute force" or "octree"; None: the algorithm's own, table.py)
+    runs the algorithm's image coherence over that search: A over the octree is C, B is D
+    (the same image, counts and bits), B-adaptive over the octree has no name of its own.
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
-    spec = algorithm_row(algorithm)
+    spec = with_search(algorithm_row(algorithm), search)
     workers = check_workers(workers)
     if spec.needs_mesh and (
         isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1

@@ -8,7 +8,10 @@ comparing names.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+
+SEARCHES = ("brute force", "octree")  # the searches for hits (accel/): the paper's, C and D's
 
 
 @dataclass(frozen=True)
@@ -49,3 +52,14 @@ def algorithm(name: str) -> Algorithm:
         return BY_NAME[name]
     except (KeyError, TypeError):
         raise ValueError(f"unknown algorithm {name!r} (one of {', '.join(NAMES)})") from None
+
+
+def with_search(spec: Algorithm, search: str | None) -> Algorithm:
+    """The row ``spec`` with its search replaced by ``search`` (None: kept): A over the octree
+    is C and B is D (B-adaptive over the octree has no name of its own). ValueError naming
+    the choices for any other value."""
+    if search is None or search == spec.search:
+        return spec
+    if search not in SEARCHES:
+        raise ValueError(f"unknown search {search!r} (one of {', '.join(map(repr, SEARCHES))})")
+    return dataclasses.replace(spec, search=search)

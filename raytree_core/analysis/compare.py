@@ -75,11 +75,13 @@ def compare_mesh_sizes(
     table1_mesh=4,
     on_result=None,
     cancel=None,
+    search=None,
 ) -> dict:
     """Renders A, then B (and B-adaptive) for each n in ``sizes``; returns the results dict.
 
     ``on_result(algorithm, n, result)``, when given, receives each render (the Blender add-on
-    keeps its image); ``cancel()`` is polled by every render (RenderCancelled)."""
+    keeps its image); ``cancel()`` is polled by every render (RenderCancelled). ``search``
+    ("octree": A is then C and B is D, render()'s option) is every render's search."""
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     sizes = [int(n) for n in sizes]
@@ -95,7 +97,7 @@ def compare_mesh_sizes(
         if progress is not None:
             progress(k / total, what)
 
-    first, best = _timed_rounds(scene, configs, rounds, step, on_result, cancel)
+    first, best = _timed_rounds(scene, configs, rounds, step, on_result, cancel, search)
     ref, t_ref = first["A", 1], best["A", 1]
     band = silhouette_band(ref.polygon_ids)
     records = [_record(alg, n, first[alg, n], best[alg, n], ref, t_ref, band) for alg, n in configs]
@@ -110,6 +112,7 @@ def compare_mesh_sizes(
         "max_depth": scene.max_depth,
         "sizes": sizes,
         "repeats": repeats,
+        "search": search or "brute force",
         "records": records,
         "table1": {"mesh": t1_mesh, "pixels": table1},
     }
@@ -119,7 +122,7 @@ def compare_mesh_sizes(
     return results
 
 
-def _timed_rounds(scene, configs, rounds, step, on_result, cancel=None):
+def _timed_rounds(scene, configs, rounds, step, on_result, cancel=None, search=None):
     """Each render's time is its best over ``rounds`` runs, taken in rounds (A, every B, then
     again): a slow spell of the machine then touches every render alike instead of all the
     runs of one, so the ratios between them hold steadier. The results kept are those of the
@@ -129,7 +132,7 @@ def _timed_rounds(scene, configs, rounds, step, on_result, cancel=None):
         for k, (alg, n) in enumerate(configs):
             step(r * len(configs) + k, f"{alg} n={n}" + (f", run {r + 1}" if rounds > 1 else ""))
             t0 = time.perf_counter()
-            res = render(scene, algorithm=alg, mesh=n, cancel=cancel)
+            res = render(scene, algorithm=alg, mesh=n, cancel=cancel, search=search)
             best[alg, n] = min(best.get((alg, n), np.inf), time.perf_counter() - t0)
             if r == 0:
                 first[alg, n] = res
@@ -197,7 +200,8 @@ def report_markdown(results: dict) -> str:
         f"Scene `{results['scene']}`: {img['width']}x{img['height']}, {results['polygons']} "
         f"polygons, {results['lights']} lights, tree depth {results['max_depth']}. "
         f"Errors against A on linear values; times are the best of {results['repeats']} run(s) "
-        "measured in this one run.",
+        "measured in this one run."
+        + (" Over the octree: A is C, B is D." if results.get("search") == "octree" else ""),
         "",
         "| algorithm | n | primary rays | total rays | rays_A/rays | seconds | T_A/T | mean abs "
         "| RMSE | rel. MSE | max | p99 | > 4/255 | PSNR dB |",

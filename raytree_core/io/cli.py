@@ -16,8 +16,14 @@ import sys
 import threading
 from argparse import ArgumentTypeError
 
-from ..algorithms.limits import MEMORY_LIMIT_VARIABLE, check_workers, memory_limit, parse_size
-from ..algorithms.render import render
+from ..algorithms.limits import (
+    MEMORY_LIMIT_VARIABLE,
+    check_workers,
+    estimate_time,
+    memory_limit,
+    parse_size,
+)
+from ..algorithms.render import render, with_search
 from ..algorithms.table import NAMES as ALGORITHMS
 from ..algorithms.table import algorithm
 from ..errors import (
@@ -36,6 +42,7 @@ from .imageio import FORMATS, write_array, write_bytes, write_image
 __all__ = ["OneLineParser", "main"]
 
 PROG = "raytree"
+SEARCH_OPTIONS = {"brute-force": "brute force", "octree": "octree"}  # spelling -> table.py's
 
 
 def _size(text: str):
@@ -58,6 +65,12 @@ def _parser() -> OneLineParser:
         "--workers", "-j", type=int, default=1, help="worker processes for the ray trees"
     )
     r.add_argument("--scheduler", help="a Dask scheduler (tcp://HOST:8786) to render on")
+    r.add_argument(
+        "--search",
+        choices=tuple(SEARCH_OPTIONS),
+        help="the search for hits: brute-force (A and B's) or octree (C and D's; A with "
+        "octree is C, B is D); default the algorithm's own",
+    )
     r.add_argument("--out", "-o", required=True, help="image: .png (8-bit sRGB) or .npy (float32)")
     r.add_argument("--stats", help="write the render's statistics as JSON")
     r.add_argument("--aov-polygon", help="write the int32 face index seen at each pixel (.npy)")
@@ -176,9 +189,11 @@ def _render_and_write(args) -> int:
     except SceneError as exc:
         print(str(exc), file=sys.stderr)
         return 2
+    search = SEARCH_OPTIONS.get(args.search)
     if not args.quiet:
         for w in scene.warnings:
             print(one_line(f"{shown_path(args.scene)}: warning: {w}"), file=sys.stderr)
+        _say_estimate(scene, args, search)
     result = render(
         scene,
         algorithm=args.algorithm,
@@ -187,9 +202,19 @@ def _render_and_write(args) -> int:
         workers=args.workers,
         memory_limit=args.memory_limit,
         scheduler=args.scheduler,
+        search=search,
     )
     _write(args, result)
     return 0
+
+
+def _say_estimate(scene, args, search) -> None:
+    """Before a brute-force render that will take long: how long, as an estimate, and what the
+    octree variant would take (limits.estimate_time)."""
+    spec = with_search(algorithm(args.algorithm), search)
+    found = estimate_time(scene, spec, args.mesh, args.workers)
+    if found is not None:
+        print(f"{PROG}: {found.line()}", file=sys.stderr)
 
 
 def _out_of_memory(args) -> str:
