@@ -259,9 +259,10 @@ def _rays_per_pixel(scene, hit_polygons: np.ndarray) -> float:
     return len(hits) / len(hit_polygons) * (1 + len(scene.lights)) * deeper
 
 
-def estimate_time(scene, spec, mesh: int = 4, workers: int = 1, long=LONG_SECONDS):
+def estimate_time(scene, spec, mesh: int = 4, workers: int = 1, long=None):
     """A TimeEstimate of a brute-force render (``spec``: table.Algorithm) or None when the
-    render is short (under LONG_PAIRS, or estimated under ``long`` seconds) or not a brute
+    render is short (under LONG_PAIRS, or estimated under ``long`` seconds, LONG_SECONDS by
+    default) or not a brute
     force. Timed: a sample of the camera's rays on the brute force, then, for a long one, on
     the octree (module doc)."""
     from ..accel import MIN_POLYGONS, make_search
@@ -278,7 +279,7 @@ def estimate_time(scene, spec, mesh: int = 4, workers: int = 1, long=LONG_SECOND
     share = B_ROOTS if spec.base == "B" and mesh > 1 else 1.0
     total = pixels * share * _rays_per_pixel(scene, poly)
     seconds = total * per_ray * CALIBRATION["brute force"] / workers
-    if seconds < long:
+    if seconds < (LONG_SECONDS if long is None else long):
         return None
     t0 = time.process_time()
     octree = make_search(scene.polygons, MIN_POLYGONS)
