@@ -73,8 +73,8 @@ class DaskPool(TilePool):
             client.close()
             self.client, self.futures = None, []
 
-    def _run(self, tasks, store, ctx, fraction, phase):
-        distributed = _dask()
+    def _run(self, tasks, store, ctx, fraction, phase, after=0.0):
+        distributed = _dask()  # (``after`` is the local pool's start rule: a cluster runs)
         submit = self.client.submit
         index = {}
         for k, (kind, args) in enumerate(tasks):

@@ -69,6 +69,7 @@ TILES_PER_WORKER = 16
 MIN_TILE = 1024  # roots
 PRIMARY_SHARES_PER_WORKER = 4  # tasks of primary visibility per worker
 AHEAD = 2  # tasks handed to a worker at once while the caller works too
+PRIMARY_AFTER = 2.0  # ray trees per primary visibility, at least (3.8 cube 1080p, 16 scan 70k C)
 TAIL_SPLIT = 4  # the last tiles (TAIL_TILES per worker) are this many times smaller
 TAIL_TILES = 2
 HEARTBEAT_SECONDS = 0.5  # a worker tells the caller it runs, this often
@@ -209,7 +210,7 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
     model): the task's ray and culling counts, and the shading model to reuse next time. The
     caller's own tasks pass its ``monitor``, so that a cancel is heard within them too."""
     from .context import RenderContext
-    from .primary import visible_polygons
+    from .primary import PAIR_BUDGET, visible_polygons
     from .raytree import trace
     from .stats import Monitor, RenderStats
 
@@ -220,7 +221,9 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
         result = trace(ctx, Rays.make(origin, direction), poly, t)
     else:
         k, K, rows = args
-        ids = visible_polygons(scene, ctx.stats, monitor, band_share=(k, K), rows=rows).ravel()
+        # Bands of a K-th of primary.PAIR_BUDGET, so that every one of the K shares has some.
+        budget = max(1, PAIR_BUDGET // K)
+        ids = visible_polygons(scene, ctx.stats, monitor, (k, K), rows, budget).ravel()
         pix = np.flatnonzero(ids >= 0)  # (only the pixels found: a share is a few bands)
         result = (pix, ids[pix])
     s = ctx.stats
@@ -257,6 +260,7 @@ def _worker(conn, parent_pid: int) -> None:
     threading.Thread(target=_heartbeat, args=(send,), daemon=True).start()
     try:
         scene, search = conn.recv()
+        send(BEAT)  # ready: the caller hands tasks only to a worker that holds the scene
         model = None
         while (task := conn.recv()) is not None:
             task_id, kind, args = task
@@ -346,9 +350,9 @@ class TilePool:
             pix, poly = result  # a pixel is in one band, so in one share
             ids[pix] = poly
 
-        # The ray trees grown from these pixels cost at least as much as finding them (every
-        # visible pixel shades, with a shadow ray per lamp): counted when deciding to start.
-        self._run(tasks, store, ctx, (0.0, 0.05), "primary rays", after=1.0)
+        # The ray trees grown from these pixels cost more than finding them (every visible
+        # pixel shades, with a shadow ray per lamp): counted when deciding to start.
+        self._run(tasks, store, ctx, (0.0, 0.05), "primary rays", after=PRIMARY_AFTER)
         return ids.reshape(cam.height, cam.width)
 
     def _run(self, tasks, store, ctx, fraction, phase, after=0.0):
@@ -510,9 +514,13 @@ class WorkerPool(TilePool):
 
     def _hand_out(self, run) -> None:
         # Two tasks each while the caller works (it hands out nothing during its own task);
-        # one once it only waits, so that the last tiles go to whichever worker is free.
+        # one once it only waits, so that the last tiles go to whichever worker is free. A
+        # worker still starting gets none while the caller works: a task waiting in its pipe
+        # is one the caller could have done, and would wait for at the end.
         ahead = AHEAD if self.caller_shares or len(self.ready) < len(self.procs) else 1
         for w in range(len(self.procs)):
+            if self.caller_shares and w not in self.ready:
+                continue
             while run.pending and len(run.busy[w]) < ahead:
                 k = run.pending.popleft()
                 run.busy[w].append(k)

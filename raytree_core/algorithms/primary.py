@@ -59,13 +59,14 @@ def plane_depth(scene, d, poly):
         return np.einsum("ij,ij->i", normal, oc) / nd
 
 
-def visible_polygons(scene, stats=None, monitor=None, band_share=None, rows=None):
+def visible_polygons(scene, stats=None, monitor=None, band_share=None, rows=None, budget=None):
     """Polygon seen at each pixel's centre: int64 (H, W) internal index, -1 where none.
 
     ``band_share = (k, K)`` computes only the bands of screen lines numbered k, k + K, ... (the
     other pixels stay -1): K worker processes (parallel.py) share the image this way. Every band
     is computed alone, so the shares put together are the whole image's result, bit for bit.
     ``rows = (y0, y1)`` likewise computes only the bands that hold some of those lines.
+    ``budget``: a band's pairs (PAIR_BUDGET by default; the workers ask for smaller bands).
     """
     cam, polys = scene.camera, scene.polygons
     H, W = cam.height, cam.width
@@ -86,7 +87,7 @@ def visible_polygons(scene, stats=None, monitor=None, band_share=None, rows=None
     np.add.at(per_row, r0[has], cols[has])
     np.add.at(per_row, r1[has] + 1, -cols[has])
     per_row = np.cumsum(per_row[:H])
-    bands = _runs(per_row, PAIR_BUDGET)
+    bands = _runs(per_row, budget or PAIR_BUDGET)
     if band_share is not None:
         bands = bands[band_share[0] :: band_share[1]]
     if rows is not None:
