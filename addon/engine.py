@@ -114,15 +114,19 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
                 )
                 return False
             # Blender's rows run bottom-up. foreach_set copies the buffer (Blender 5.0: 0.02 s
-            # at 1920x1080, where assigning the array element by element takes 8 s); Blender
-            # 3.4's wants one item per pixel and refuses (TypeError): assigning works there.
+            # at 1920x1080, where assigning the array element by element takes 8 s). Blender
+            # 3.4's wants one item per pixel and refuses the flat buffer (TypeError), but takes
+            # the (pixels, 4) array as fast (0.05 s); assigning is the last resort.
             part = result.image[row0:row1, col0:col1]
             rgba = to_rgba_bottom_up(part).reshape(-1, 4)
             combined = out.layers[0].passes["Combined"]
             try:
                 combined.rect.foreach_set(rgba.ravel())
             except TypeError:
-                combined.rect = rgba
+                try:
+                    combined.rect.foreach_set(rgba)
+                except TypeError:
+                    combined.rect = rgba
         finally:
             self.end_result(out)
         return True

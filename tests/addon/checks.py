@@ -495,6 +495,33 @@ def check_f12_with_two_worker_processes_equals_one(tmp):
     assert one[..., :3].max() > 0.2, "a real picture"
 
 
+def check_f12_says_a_long_brute_force_and_honours_the_octree_setting():
+    """Before a brute-force F12 that will take long, the estimate and what C would take; the
+    setting "Octree for A and B" renders A over the octree (which is C)."""
+    from addon.core import limits
+
+    room()
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=16, ring_count=8, location=(0, 0, 1))
+    scene = bpy.context.scene
+    scene.render.engine = "RAYTREE"
+    scene.raytree.algorithm = "A"
+    saved = limits.LONG_PAIRS, limits.LONG_SECONDS
+    limits.LONG_PAIRS, limits.LONG_SECONDS = 0, 0.0  # every brute force counts as long here
+    try:
+        bpy.ops.render.render()
+        note = engine.LAST.get("estimate") or ""
+        assert engine.LAST["status"] == "ok", engine.LAST.get("message")
+        assert note.startswith("A on ") and "C (octree) would take about" in note, note
+        assert engine.LAST["result"].stats["search"] == "brute force"
+        scene.raytree.octree_search = True
+        bpy.ops.render.render()
+        assert engine.LAST["status"] == "ok", engine.LAST.get("message")
+        assert engine.LAST["estimate"] is None  # over the octree: nothing to warn about
+        assert engine.LAST["result"].stats["search"] == "octree"
+    finally:
+        limits.LONG_PAIRS, limits.LONG_SECONDS = saved
+
+
 def check_render_operators_create_named_images():
     room()
     scene = bpy.context.scene
