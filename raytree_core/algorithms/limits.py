@@ -281,6 +281,8 @@ def estimate_time(scene, spec, mesh: int = 4, workers: int = 1, long=None):
     seconds = total * per_ray * CALIBRATION["brute force"] / workers
     if seconds < (LONG_SECONDS if long is None else long):
         return None
+    if n < MIN_POLYGONS:  # C and D run this same brute force here: nothing else to offer
+        return TimeEstimate(spec.name, n, workers, seconds)
     t0 = time.process_time()
     octree = make_search(scene.polygons, MIN_POLYGONS)
     build = time.process_time() - t0

@@ -18,6 +18,7 @@ from argparse import ArgumentTypeError
 
 from ..algorithms.limits import (
     MEMORY_LIMIT_VARIABLE,
+    check_memory,
     check_workers,
     estimate_time,
     memory_limit,
@@ -212,6 +213,8 @@ def _say_estimate(scene, args, search) -> None:
     """Before a brute-force render that will take long: how long, as an estimate, and what the
     octree variant would take (limits.estimate_time)."""
     spec = with_search(algorithm(args.algorithm), search)
+    # A render refused for its memory is said so alone (render() checks it again).
+    check_memory(scene, args.workers, spec.search == "octree", args.memory_limit)
     found = estimate_time(scene, spec, args.mesh, args.workers)
     if found is not None:
         print(f"{PROG}: {found.line()}", file=sys.stderr)

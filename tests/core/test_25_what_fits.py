@@ -203,3 +203,21 @@ def test_10_two_workers_are_the_caller_and_one_process_with_the_same_pixels(monk
         same_render(two, one)
         assert two.stats.get("cells") == one.stats.get("cells")
     assert mp.active_children() == []
+
+
+def test_11_below_the_octree_threshold_no_octree_is_offered(monkeypatch):
+    # C and D use the brute force under 64 polygons themselves: they are no way out there
+    _long_is_anything(monkeypatch)
+    est = limits.estimate_time(load_scene(sample("room.json", 32, 24)), algorithm("A"))
+    assert est is not None and est.octree is None
+    assert "octree" not in est.line() and est.line().startswith("A on ")
+
+
+def test_12_a_render_refused_for_its_memory_says_only_that(tmp_path, monkeypatch):
+    spec = small_scan(300, 16, 12)
+    spec["camera"]["width"] = spec["camera"]["height"] = 20000
+    path = tmp_path / "huge.json"
+    path.write_text(json.dumps(spec))
+    _long_is_anything(monkeypatch)
+    status, err = _cli(["render", str(path), "--memory-limit", "1G", "-o", str(tmp_path / "a.png")])
+    assert status == 2 and err.count("\n") == 1 and "over the limit" in err
