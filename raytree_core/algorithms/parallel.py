@@ -590,11 +590,13 @@ class _Run:
 
     def local(self, k: int) -> None:
         """Task k, run by the caller itself (the same function as in a worker)."""
-        t0 = time.perf_counter()
+        # CPU time of this thread: what the task costs, the same on a busy machine (where wall
+        # time would start workers for a small job that a second process cannot speed up).
+        t0 = time.thread_time()
         kind, args = self.tasks[k]
         pool, ctx = self.pool, self.ctx
         result, counts, _ = run_task(pool.scene, pool.search, kind, args, ctx.model, ctx.monitor)
-        self.local_seconds += time.perf_counter() - t0
+        self.local_seconds += time.thread_time() - t0
         self.finish(k, result, counts)
 
     def answer(self, w: int, message) -> None:
