@@ -42,14 +42,15 @@ def _workers_of(pid):
 
 
 def _long_render(tmp_path):
-    """The CLI on a render of many seconds with 2 workers, in a process group of its own (as a
-    terminal runs a command), once both workers are running."""
+    """The CLI on a render of many seconds with 2 worker processes (``--workers 3``: the caller
+    is the third), in a process group of its own (as a terminal runs a command), once both
+    worker processes are running."""
     with open(os.path.join(ROOT, "blend_samples", "room.json"), encoding="utf-8") as fh:
         spec = json.load(fh)
     spec["camera"]["width"], spec["camera"]["height"] = 1280, 960
     path = tmp_path / "room.json"
     path.write_text(json.dumps(spec))
-    cmd = [sys.executable, "-m", "raytree_core", "render", str(path), "-q", "--workers", "2"]
+    cmd = [sys.executable, "-m", "raytree_core", "render", str(path), "-q", "--workers", "3"]
     proc = subprocess.Popen(
         [*cmd, "--out", str(tmp_path / "out.png")],
         cwd=ROOT,
