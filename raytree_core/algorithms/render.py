@@ -45,7 +45,8 @@ def render(
 
     ``progress(fraction, phase)`` is called and ``cancel()`` polled between chunks of work; when
     ``cancel()`` returns True the render stops with RenderCancelled. ``workers`` > 1 grows the
-    ray trees on that many worker processes (parallel.py); the image is the same. C and D build
+    ray trees on that many workers, the caller and ``workers - 1`` processes (parallel.py);
+    the image is the same. C and D build
     no octree below ``octree_min_polygons`` polygons (the brute force is faster there);
     ``stats["search"]`` says which search ran. ``region = (row0, row1, col0, col1)`` (half-open,
     row 0 at the top) renders only those pixels of the frame, each exactly as the full render

@@ -63,7 +63,11 @@ def _parser() -> OneLineParser:
     r.add_argument("--algorithm", "-a", default="A", choices=ALGORITHMS)
     r.add_argument("--mesh", "-n", type=int, default=4, help="mesh size n of Algorithm B")
     r.add_argument(
-        "--workers", "-j", type=int, default=1, help="worker processes for the ray trees"
+        "--workers",
+        "-j",
+        type=int,
+        default=1,
+        help="workers for the ray trees: this process and K - 1 more",
     )
     r.add_argument("--scheduler", help="a Dask scheduler (tcp://HOST:8786) to render on")
     r.add_argument(
