@@ -80,7 +80,10 @@ def long_render_note(scene, algorithm, mesh, workers=1, search=None):
     None for any other render."""
     spec = table.with_search(table.algorithm(CORE_ALGORITHM[algorithm]), search)
     found = limits.estimate_time(scene, spec, int(mesh), max(1, int(workers)))
-    return None if found is None else found.line().replace(": --algorithm", ": choose")
+    if found is None:
+        return None
+    line = found.line().replace(": --search octree", ": turn on Octree for A and B")
+    return line.replace(": --algorithm ", ": F12 Algorithm ")
 
 
 def border_region(render, camera):

@@ -199,10 +199,20 @@ class TimeEstimate:
         )
         if self.octree is not None:
             text += (
-                f"; {self.octree_algorithm} (octree) would take about "
-                f"{duration(self.octree)}: --algorithm {self.octree_algorithm}"
+                f"; {self._octree_name()} would take about {duration(self.octree)}: {self.advice()}"
             )
         return text
+
+    def _octree_name(self) -> str:
+        name = self.octree_algorithm
+        return name if " " in name else f"{name} (octree)"
+
+    def advice(self) -> str:
+        """The option that runs the octree variant: its letter, or (B-adaptive, which has
+        none) the search option."""
+        if " " in self.octree_algorithm:
+            return "--search octree"
+        return f"--algorithm {self.octree_algorithm}"
 
 
 def duration(seconds: float) -> str:
@@ -287,7 +297,12 @@ def estimate_time(scene, spec, mesh: int = 4, workers: int = 1, long=None):
     octree = make_search(scene.polygons, MIN_POLYGONS)
     build = time.process_time() - t0
     per_ray_octree, _ = _seconds_per_ray(octree, _sample_rays(scene, OCTREE_SAMPLE_RAYS), scene)
-    other = next(a.name for a in TABLE if a.base == spec.base and a.search == "octree")
+    same = [
+        a.name
+        for a in TABLE
+        if a.search == "octree" and (a.base, a.adaptive) == (spec.base, spec.adaptive)
+    ]
+    other = same[0] if same else f"{spec.name} over the octree"  # (B-adaptive: no letter)
     octree_seconds = build + total * per_ray_octree * CALIBRATION["octree"] / workers
     return TimeEstimate(spec.name, n, workers, seconds, octree_seconds, other)
 

@@ -221,3 +221,13 @@ def test_12_a_render_refused_for_its_memory_says_only_that(tmp_path, monkeypatch
     _long_is_anything(monkeypatch)
     status, err = _cli(["render", str(path), "--memory-limit", "1G", "-o", str(tmp_path / "a.png")])
     assert status == 2 and err.count("\n") == 1 and "over the limit" in err
+
+
+def test_13_b_adaptive_is_offered_its_own_coherence_over_the_octree():
+    est = limits.TimeEstimate("B-adaptive", 70_000, 1, 7200.0, 20.0, "B-adaptive over the octree")
+    assert est.line().endswith(
+        "; B-adaptive over the octree would take about 20 s: --search octree"
+    )
+    assert limits.TimeEstimate("B", 70_000, 1, 7200.0, 20.0, "D").advice() == "--algorithm D"
+    spec = algorithm("B-adaptive")
+    assert limits.estimate_time(load_scene(small_scan(50)), spec) is None  # short: nothing
