@@ -123,6 +123,12 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         description="Calibrated shading: k x k shadow rays over each area lamp, so its shadow is "
         "soft as in Cycles (1: the lamp is one point, hard shadows)",
     )
+    octree_search: BoolProperty(
+        name="Octree for A and B",
+        default=False,
+        description="A's and B's image coherence over the octree (A is then C, B is D: the "
+        "same image, far faster on big meshes); off: the paper's brute force",
+    )
     shading: EnumProperty(
         name="Shading",
         items=[

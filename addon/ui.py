@@ -44,6 +44,7 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         row.active = s.shading == "CALIBRATED"
         row.prop(s, "area_samples")
         col.prop(s, "workers")
+        col.prop(s, "octree_search")
         _world_rows(col, s, context.scene)
         col.prop(s, "emission_lights")
         r = context.scene.render
