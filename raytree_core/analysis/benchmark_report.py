@@ -3,7 +3,7 @@ every target, the growth of time per ray, the mask of pixels away from silhouett
 edges, the count of pixels darker than a reference, and the Markdown of benchmark.md.
 
 Nothing here times or renders anything, so all of it is tested on hand-made inputs
-(tests/core/test_25_benchmark_report.py).
+(tests/core/test_26_benchmark_report.py).
 """
 
 from __future__ import annotations
