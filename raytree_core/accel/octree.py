@@ -56,9 +56,9 @@ LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting help
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most
 RAYS_PER_CHUNK = 1 << 14  # bounds the (ray, cell) and (ray, polygon) arrays of one batch
 TIE_MARGIN = 1e-7  # relative to the scene's size: how far past its best hit a ray looks on
-FIRST_STRETCH = 1 / 64  # of the scene's size: the first round's stretch of every ray
-STRETCH_GROWTH = 2  # each round's stretch is this many times longer than the previous one
-KEYS_PER_STEP = 1 << 21  # (ray, polygon) pairs one step of a round lists, at most about
+DESCENT_RAYS = 1 << 11
+FIRST_WAVE = 2  # leaves of every ray tested in the first wave; each next wave about doubles
+KEYS_PER_STEP = 1 << 21  # polygons in the leaves of one group of rays, at most about
 PAIRS_PER_TEST = 1 << 18  # (ray, polygon) pairs given to the culling tests at once
 
 
@@ -127,12 +127,24 @@ class Octree:
 
     def crossed_cells(self, rays: Rays, ray, t_lo, t_hi):
         """The non-empty leaf cells that the stretch [t_lo, t_hi] of each ray of ``ray`` (indices
-        into ``rays``) crosses: (ray index, cell id) pairs, in no particular order.
+        into ``rays``) crosses: (ray index, cell id, distance at which the ray enters the cell,
+        or t_lo if it starts inside) triples, in no particular order.
 
-        Breadth-first: per level, every (stretch, node) pair crossing its node's cell is kept; a
-        leaf's pair is an answer, an inner node's expands to those of its non-empty children
-        that the stretch crosses (``_child_slabs``), tested on all eight at once.
+        In batches of ``DESCENT_RAYS`` rays, whose working arrays stay in a core's cache
+        (measured: 16,384 rays at once made the descent 1.5x slower on a 70k-polygon mesh).
         """
+        parts = []
+        for s in range(0, len(ray), DESCENT_RAYS):
+            part = slice(s, s + DESCENT_RAYS)
+            parts.append(self._descend(rays, ray[part], t_lo[part], t_hi[part]))
+        if not parts:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        return tuple(np.concatenate(v) for v in zip(*parts, strict=True))
+
+    def _descend(self, rays: Rays, ray, t_lo, t_hi):
+        """crossed_cells for one batch. Breadth-first: per level, every (stretch, node) pair
+        crossing its node's cell is kept; a leaf's pair is an answer, an inner node's expands
+        to those of its non-empty children that the stretch crosses (``_child_slabs``)."""
         o = rays.origin[ray]
         with np.errstate(divide="ignore"):
             inv = 1.0 / rays.direction[ray]
@@ -142,23 +154,24 @@ class Octree:
         ok = (tn <= tf + sl) & (tf >= lo_b) & (tn <= hi_b) & self.nonempty[0]
         sel = np.nonzero(ok)[0]  # which stretch each (stretch, node) pair belongs to
         node = np.zeros(len(sel), dtype=np.int64)
-        out_r, out_c = [], []
+        enter = np.maximum(tn[sel], lo_b[sel])
+        bounds = np.stack([lo_b, hi_b, sl], axis=1)  # per ray: what _child_slabs clips to
+        out_r, out_c, out_t = [], [], []
         while len(sel):
             fc = self.first_child[node]
             is_leaf = fc < 0
             out_r.append(ray[sel[is_leaf]])
             out_c.append(node[is_leaf])
+            out_t.append(enter[is_leaf])
             inner = ~is_leaf
             sel, node, fc = sel[inner], node[inner], fc[inner]
             if len(sel) == 0:
                 break
-            tn, tf = self._child_slabs(node, o[sel], inv[sel])
-            s = sl[sel, None]
-            ok = self.child_nonempty[node] & (tn <= tf + s)
-            ok &= (tf >= lo_b[sel, None]) & (tn <= hi_b[sel, None])
-            rows, octs = np.nonzero(ok)
-            sel, node = sel[rows], fc[rows] + octs
-        return np.concatenate(out_r), np.concatenate(out_c)
+            rows, octs, enter = self._child_slabs(node, o[sel], inv[sel], bounds[sel])
+            child = fc[rows] + octs
+            keep = self.nonempty[child]
+            sel, node, enter = sel[rows[keep]], child[keep], enter[keep]
+        return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_t)
 
     def _root_slab(self, o, inv):
         """Slab interval (tn, tf) of the root's cell for rays (o, 1 / direction)."""
@@ -172,17 +185,28 @@ class Octree:
         tf = np.fmin.reduce(np.maximum(t1, t2), axis=1)
         return tn, tf
 
-    def _child_slabs(self, node, o, inv):
-        """Slab intervals (tn, tf), (n, 8) in octant order, of the eight children of each
-        (ray, inner node) pair: the distances to the node's three planes per axis (low side,
-        middle, high side); each child's interval is made of two of them, so the children cost
-        no box lookups of their own."""
+    def _child_slabs(self, node, o, inv, bounds):
+        """Which of the eight children of each (ray, inner node) pair the ray's stretch crosses:
+        (pair, octant, distance at which the ray enters the child's cell). ``bounds`` holds per
+        pair the stretch's start and end, widened by the slack, and the slack.
+
+        The distances to the node's three planes per axis (low side, middle, high side) give
+        each half's interval per axis, clipped to the stretch there, before the eight children
+        are formed: a child's interval is the intersection of three of them, and it is crossed
+        when not empty (up to the slack). The clipping at the halves makes the test
+        ``max(tn, start) <= min(tf, end) + slack``, a superset by one slack of the unclipped
+        test's children, in a third of its passes over (pair, child) arrays.
+        """
         T = self.planes[node]  # (n, 3, 3), a copy: worked in place
         with np.errstate(invalid="ignore", over="ignore"):
             T -= o[:, :, None]
             T *= inv[:, :, None]
         lo_t = np.minimum(T[:, :, :2], T[:, :, 1:])  # (n, axis, half); nan: no bound
         hi_t = np.maximum(T[:, :, :2], T[:, :, 1:])
+        # nan (a ray in the plane of a slab) stays out of the clipping: fmax / fmin skip it
+        np.fmax(lo_t, bounds[:, 0, None, None], out=lo_t)
+        np.fmin(hi_t, bounds[:, 1, None, None], out=hi_t)
+        hi_t += bounds[:, 2, None, None]
         # octant = x + 2 y + 4 z (its bit k: the upper half on axis k), by broadcasting into
         # preallocated arrays (no temporaries: this is the traversal's hottest step)
         tn = np.empty((len(node), 2, 2, 2))
@@ -191,58 +215,72 @@ class Octree:
         np.fmax(tn, lo_t[:, 0, None, None, :], out=tn)
         np.fmin(hi_t[:, 2, :, None, None], hi_t[:, 1, None, :, None], out=tf)
         np.fmin(tf, hi_t[:, 0, None, None, :], out=tf)
-        tn, tf = tn.reshape(-1, 8), tf.reshape(-1, 8)
-        return tn, tf
+        tn = tn.reshape(-1, 8)
+        rows, octs = np.nonzero(tn <= tf.reshape(-1, 8))
+        return rows, octs, tn[rows, octs]
 
     def _rounds(self, rays: Rays, counters: CullingCounters, stop):
-        """Walks every ray near to far, one stretch of its segment per round; yields the
-        candidate hits of each round (ray, polygon, t, t's error) after the culling tests.
-        ``stop(active rays, distance walked)`` says which rays are done.
+        """Walks every ray near to far; yields the candidate hits (ray, polygon, t, t's error)
+        after the culling tests, wave by wave. ``stop(active rays, distance walked)`` says which
+        rays are done: every cell entered before ``walked`` has been tested.
 
-        The stretches double in length from round to round (the first is ``FIRST_STRETCH`` of
-        the scene's size), so a ray whose answer is near (a shadow ray blocked by the next bump
-        of its own surface) never enumerates the cells beyond, and one that crosses the whole
-        scene takes a handful of rounds. A cell across two stretches is visited in both; each
-        of its polygons is tested once per ray (``seen``).
+        One descent per ray lists every leaf its whole segment crosses, with the distance at
+        which the ray enters it (``crossed_cells``); the leaves of each ray are then tested in
+        the order the ray enters them, in waves of doubling length (``_waves``), so a ray whose
+        answer is near (a shadow ray blocked by the next bump of its own surface, a reflected
+        ray meeting the mesh again) stops testing polygons there. Measured on a 70k-polygon
+        scanned mesh: one descent per ray costs less than a descent per stretch of the segment
+        (which restarts at the root every time), though it lists the leaves beyond a near hit.
+        Rays go in groups, halved while a group's leaves hold more than ``KEYS_PER_STEP``
+        polygons: the memory does not grow with the polygon count.
         """
-        N, P = len(rays), self.P
         with np.errstate(divide="ignore"):
             tn, tf = self._root_slab(rays.origin, 1.0 / rays.direction)
         slack = 1e-9 * (self.scale + np.abs(rays.origin).max(axis=1))
         end = np.minimum(tf, rays.tmax)  # past it the ray is outside the root's cell
-        walked = np.maximum(tn, 0.0)
-        active = np.nonzero((tn <= tf + slack) & (walked <= end + slack))[0]
-        stretch = FIRST_STRETCH * self.scale
+        start = np.maximum(tn, 0.0)
+        active = np.nonzero((tn <= tf + slack) & (start <= end + slack))[0]
+        group = len(rays)  # rays per step: halved while a step's pairs exceed KEYS_PER_STEP
+        s = 0
+        while s < len(active):
+            part = active[s : s + group]
+            s += group  # before ``group`` changes
+            ri, cell, enter = self.crossed_cells(rays, part, start[part], end[part])
+            if int(self.leaf_count[cell].sum()) > KEYS_PER_STEP:
+                group = max(1, group // 2)  # bounds the memory, whatever the polygon count
+            yield from self._waves(rays, ri, cell, enter, counters, stop)
+
+    def _waves(self, rays: Rays, ri, cell, enter, counters, stop):
+        """The culling tests on the polygons of the (ray, leaf) pairs, each ray's leaves in the
+        order it enters them: the first ``FIRST_WAVE`` leaves of every ray, then twice as many,
+        and so on, until ``stop`` or the last leaf. A polygon in several leaves of a ray is
+        tested once (``seen``)."""
+        order = np.lexsort((enter, ri))
+        ri, cell, enter = ri[order], cell[order], enter[order]
+        first = np.ones(len(ri), dtype=bool)
+        np.not_equal(ri[1:], ri[:-1], out=first[1:])
+        head = np.nonzero(first)[0]
+        rank = np.arange(len(ri)) - np.repeat(head, np.diff(np.append(head, len(ri))))
+        alive = np.zeros(len(rays), dtype=bool)
+        alive[ri[head]] = True
         seen = np.zeros(0, dtype=np.int64)  # sorted (ray, polygon) keys tested so far
-        alive = np.zeros(N, dtype=bool)
-        group = N  # rays per step: halved while a step's pairs exceed KEYS_PER_STEP
-        while len(active):
-            t_hi = np.minimum(walked[active] + stretch, end[active])
-            s = 0
-            while s < len(active):
-                part = slice(s, s + group)
-                s += group  # before ``group`` changes
-                ri, cell = self.crossed_cells(rays, active[part], walked[active[part]], t_hi[part])
-                keys = _sorted_unique(self._pair_keys(ri, cell))
-                if len(keys) > KEYS_PER_STEP:
-                    group = max(1, group // 2)  # bounds the memory, whatever the polygon count
-                keys, seen = _new_keys(keys, seen)
-                for k in range(0, len(keys), PAIRS_PER_TEST):
-                    ri, pi = np.divmod(keys[k : k + PAIRS_PER_TEST], P)
-                    pairs = ListedPairs(rays, self.polygons, ri, pi)
-                    yield cull(rays, self.polygons, pairs, counters, self._mag)
-            walked[active] = t_hi
-            going = t_hi < end[active]
-            more = active[going]
-            if len(more):
-                more = more[~stop(more, t_hi[going])]
-            if len(more) < len(active) and len(seen):
-                # forget the keys of rays that left, so the set stays small
-                alive[active] = False
-                alive[more] = True
-                seen = seen[alive[seen // P]]
-            active = more
-            stretch *= STRETCH_GROWTH
+        lo, hi = 0, FIRST_WAVE
+        while True:
+            take = (rank >= lo) & (rank < hi) & alive[ri]
+            keys = _sorted_unique(self._pair_keys(ri[take], cell[take]))
+            keys, seen = _new_keys(keys, seen)
+            for k in range(0, len(keys), PAIRS_PER_TEST):
+                pri, ppi = np.divmod(keys[k : k + PAIRS_PER_TEST], self.P)
+                pairs = ListedPairs(rays, self.polygons, pri, ppi)
+                yield cull(rays, self.polygons, pairs, counters, self._mag)
+            nxt = (rank == hi) & alive[ri]  # each going ray's next leaf
+            alive[:] = False
+            more = ri[nxt][~stop(ri[nxt], enter[nxt])]
+            if len(more) == 0:
+                return
+            alive[more] = True
+            seen = seen[alive[seen // self.P]]  # forget the keys of rays that left
+            lo, hi = hi, 2 * hi + FIRST_WAVE
 
     def _pair_keys(self, ri, cell):
         """ray * P + polygon for every polygon of every (ray, cell) pair."""
