@@ -46,6 +46,12 @@ EPS = np.finfo(np.float64).eps
 PAIR_BUDGET = 1 << 20  # elements of a (pairs x vertices) array processed at once
 
 
+def rows(a: np.ndarray, index) -> np.ndarray:
+    """a[index] for an array of rows (vectors, polygons' vertices): np.take along the first
+    axis, the same numbers three or more times faster than fancy indexing on rows of three."""
+    return np.take(a, index, axis=0)
+
+
 @dataclass
 class CullingCounters:
     """Ray-polygon pairs considered, and how many each test rejected."""
@@ -209,7 +215,7 @@ def test_d_inside(polygons, pi, origin, u, w) -> np.ndarray:
     """
     inside = np.zeros(len(pi), dtype=bool)
     for _, bk, sel in _by_bucket(polygons, pi):
-        verts = bk.vertices[polygons.slot[pi[sel]]]  # (m, K, 3)
+        verts = rows(bk.vertices, polygons.slot[pi[sel]])  # (m, K, 3)
         rel = verts - origin[sel, None, :]
         x = np.einsum("mkj,mj->mk", rel, u[sel])
         y = np.einsum("mkj,mj->mk", rel, w[sel])
@@ -313,13 +319,13 @@ class AllPairs(PairLayout):
         block's (a matrix product) may round differently in the last bit, and t, the hit point
         and every ray after it with it: the brute force and the octree would then differ by a
         shadow ray grazing an edge. Test a takes the block's (only its sign matters there)."""
-        return np.einsum("ij,ij->i", rays.direction[ri], polygons.normal[pi])
+        return np.einsum("ij,ij->i", rows(rays.direction, ri), rows(polygons.normal, pi))
 
     def sphere_terms(self, rays: Rays, polygons, at, ri, pi):
         """oc = C - O and b = oc . D per pair, for test c. The block's b (a difference of two
         products) rounds differently: test c takes the per-pair one."""
-        self.oc = polygons.center[pi] - rays.origin[ri]
-        self.b_pairs = np.einsum("ij,ij->i", self.oc, rays.direction[ri])
+        self.oc = rows(polygons.center, pi) - rows(rays.origin, ri)
+        self.b_pairs = np.einsum("ij,ij->i", self.oc, rows(rays.direction, ri))
         return self.oc, self.b_pairs
 
 
@@ -329,9 +335,9 @@ class ListedPairs(PairLayout):
 
     def __init__(self, rays: Rays, polygons, ri, pi):
         self.ri, self.pi = ri, pi
-        d = rays.direction[ri]
-        self.nd = np.einsum("ij,ij->i", d, polygons.normal[pi])
-        self.oc = polygons.center[pi] - rays.origin[ri]
+        d = rows(rays.direction, ri)
+        self.nd = np.einsum("ij,ij->i", d, rows(polygons.normal, pi))
+        self.oc = rows(polygons.center, pi) - rows(rays.origin, ri)
         self.b = np.einsum("ij,ij->i", self.oc, d)
         self.size = len(ri)
 
@@ -399,12 +405,12 @@ def cull(rays: Rays, polygons, pairs, counters: CullingCounters, mag: np.ndarray
     # the ray, inside the polygon
     nd = pairs.nd_of(rays, polygons, at, ri, pi)
     t, terr = plane_distance(
-        polygons.normal[pi], oc, nd, mag[pi], o_norm[ri], rays.origin_error[ri]
+        rows(polygons.normal, pi), oc, nd, mag[pi], o_norm[ri], rays.origin_error[ri]
     )
     on_ray = (t > terr) & (t < rays.tmax[ri] - terr)
     ri, pi, t, terr = ri[on_ray], pi[on_ray], t[on_ray], terr[on_ray]
-    u, w = basis(rays.direction[ri])
-    inside = test_d_inside(polygons, pi, rays.origin[ri], u, w)
+    u, w = basis(rows(rays.direction, ri))
+    inside = test_d_inside(polygons, pi, rows(rays.origin, ri), u, w)
     counters.rejected_d += int(len(on_ray) - np.count_nonzero(inside))
     counters.passed += int(np.count_nonzero(inside))
     return ri[inside], pi[inside], t[inside], terr[inside]

@@ -6,21 +6,26 @@ Why an octree, and this one:
 * Built level by level in numpy: every node whose cell holds more than ``LEAF_SIZE`` polygons is
   split at its middle into eight; a polygon goes to every child its bounding box touches. A
   node is not split when a child would keep all its polygons (large polygons spanning the
-  middle: splitting them only copies them) or at ``MAX_DEPTH``. Empty children are not
-  visited. The cells of an octree do not overlap, so the order of the cells along a ray is
-  exact and a ray can stop at the first cell holding a hit nearer than the next cell; and it
-  adapts to where the polygons are. A uniform grid does not (a small detailed object in a large
-  room gets one cell) and walks empty space cell by cell; a BVH holds each polygon once, but
-  its boxes overlap, so near-to-far order and early stopping are only approximate.
-* Traversal is batched (no Python loop per ray): every ray walks its segment near to far in
-  *rounds*, one stretch per round (each twice as long as the last, ``_rounds``); the cells a
-  stretch crosses are found by a breadth-first descent (one numpy step per level: every
-  (stretch, node) pair expands to the non-empty children the stretch meets, by the slab test,
-  ``crossed_cells``). A ray leaves as soon as it has walked past its best hit (``intersect``),
-  or has an opaque polygon on its segment (``transmittance``), so a shadow ray blocked near its
-  origin never enumerates the cells beyond. A round runs in steps of a bounded number of
-  (ray, polygon) pairs: the memory does not grow with the polygon count. Uniqueness of pairs is
-  by sorting and merging, never by hashing (numpy 2's ``np.unique`` hashes, many times slower).
+  middle: splitting them only copies them), when its children would hold more than
+  ``SPLIT_GROWTH`` times its polygons (cells no larger than the polygons: on a dense mesh the
+  references multiply, 19 per polygon at depth 12 on a 70k-polygon scan, and the rays descend
+  further for nothing), or at ``MAX_DEPTH``. Empty children are not visited. The cells of an
+  octree do not overlap, so the order of the cells along a ray is exact and a ray can stop at
+  the first cell holding a hit nearer than the next cell; and it adapts to where the polygons
+  are. A uniform grid does not (a small detailed object in a large room gets one cell) and
+  walks empty space cell by cell; a BVH holds each polygon once, but its boxes overlap, so
+  near-to-far order and early stopping are only approximate.
+* Traversal is batched (no Python loop per ray): one breadth-first descent per ray lists every
+  non-empty leaf its segment crosses, with the distance at which it enters it (one numpy step
+  per level: every (ray, node) pair expands to the children it meets, by the slab test,
+  ``crossed_cells``); then each ray's leaves are tested near to far in waves of doubling
+  length (``_rounds``, ``_waves``). A ray leaves as soon as the next leaf starts past its best
+  hit (``intersect``), or it has an opaque polygon on its segment (``transmittance``), so a
+  shadow ray blocked near its origin tests no polygon beyond. A group of rays is bounded in
+  (ray, polygon) pairs: the memory does not grow with the polygon count. Uniqueness of pairs
+  is by sorting and merging, never by hashing (numpy 2's ``np.unique`` hashes, many times
+  slower). The descent's arrays are laid out a row per quantity (numpy is many times faster on
+  long rows than on rows of two or three).
 * The paper's tests a to d run through the one culling pipeline (culling.cull, with the brute
   force's error bounds), pair by pair (culling.ListedPairs) on the polygons of the visited
   cells, so the counters keep their meaning: ``tested`` counts the (ray, polygon) pairs the
@@ -56,7 +61,8 @@ LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting help
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most
 RAYS_PER_CHUNK = 1 << 14  # bounds the (ray, cell) and (ray, polygon) arrays of one batch
 TIE_MARGIN = 1e-7  # relative to the scene's size: how far past its best hit a ray looks on
-DESCENT_RAYS = 1 << 11
+DESCENT_RAYS = 1 << 11  # rays per batch of the descent: its arrays stay in a core's cache
+SPLIT_GROWTH = 2  # a node splits only if its children hold at most this many times its polygons
 FIRST_WAVE = 2  # leaves of every ray tested in the first wave; each next wave about doubles
 KEYS_PER_STEP = 1 << 21  # polygons in the leaves of one group of rays, at most about
 PAIRS_PER_TEST = 1 << 18  # (ray, polygon) pairs given to the culling tests at once
@@ -93,23 +99,23 @@ class Octree:
         root_lo, root_hi, self.scale = _root_cell(plo, phi)
         tree = _Builder(plo, phi, leaf_size, max_depth)
         self.depth = tree.build(root_lo, root_hi)
-        # per node, the planes of its cell per axis (low side, middle, high side), (3, 3): what
-        # the descent gathers; lo, mid and hi are views of it (a 1M-polygon mesh has 5M nodes)
+        # per node, the planes of its cell per axis (low side, middle, high side): row 3 k + j is
+        # plane j on axis k, a node per column, what the descent gathers (node-major rows: the
+        # descent works on long rows, where numpy is fast, not on rows of three); lo, mid and
+        # hi, (nodes, 3), are views of it
         lo, hi = np.concatenate(tree.los), np.concatenate(tree.his)
         del tree.los, tree.his
-        self.planes = np.stack([lo, (lo + hi) / 2, hi], axis=2)
+        self.planes = np.ascontiguousarray(
+            np.stack([lo, (lo + hi) / 2, hi], axis=2).reshape(-1, 9).T
+        )
         # the middle: the same numbers the children's cells are made of
-        self.lo, self.mid, self.hi = (self.planes[:, :, k] for k in range(3))
+        self.lo, self.mid, self.hi = (self.planes[k::3].T for k in range(3))
         self.first_child = np.concatenate(tree.first_child)
         self.leaf_start = np.concatenate(tree.leaf_start)
         self.leaf_count = np.concatenate(tree.leaf_count)
         self.leaf_polys = np.concatenate(tree.leaf_polys)
         # A node is worth visiting when some polygon is below it.
         self.nonempty = _propagate_nonempty(self.first_child, self.leaf_count > 0, self.depth)
-        # per inner node: which of its eight children are worth visiting
-        inner = self.first_child >= 0
-        self.child_nonempty = np.zeros((len(self.lo), 8), dtype=bool)
-        self.child_nonempty[inner] = self.nonempty[self.first_child[inner, None] + np.arange(8)]
         self.build_seconds = time.perf_counter() - t0
         self._mag = error_magnitude(polygons)  # the culling pipeline's, as the brute force's
 
@@ -155,7 +161,9 @@ class Octree:
         sel = np.nonzero(ok)[0]  # which stretch each (stretch, node) pair belongs to
         node = np.zeros(len(sel), dtype=np.int64)
         enter = np.maximum(tn[sel], lo_b[sel])
-        bounds = np.stack([lo_b, hi_b, sl], axis=1)  # per ray: what _child_slabs clips to
+        # per ray, what _child_slabs needs, a row each: origin, 1 / direction, the stretch's
+        # start and end widened by the slack, the slack
+        per_ray = np.concatenate([o.T, inv.T, lo_b[None], hi_b[None], sl[None]])
         out_r, out_c, out_t = [], [], []
         while len(sel):
             fc = self.first_child[node]
@@ -167,7 +175,7 @@ class Octree:
             sel, node, fc = sel[inner], node[inner], fc[inner]
             if len(sel) == 0:
                 break
-            rows, octs, enter = self._child_slabs(node, o[sel], inv[sel], bounds[sel])
+            rows, octs, enter = self._child_slabs(node, np.take(per_ray, sel, axis=1))
             child = fc[rows] + octs
             keep = self.nonempty[child]
             sel, node, enter = sel[rows[keep]], child[keep], enter[keep]
@@ -185,39 +193,46 @@ class Octree:
         tf = np.fmin.reduce(np.maximum(t1, t2), axis=1)
         return tn, tf
 
-    def _child_slabs(self, node, o, inv, bounds):
+    def _child_slabs(self, node, per_ray):
         """Which of the eight children of each (ray, inner node) pair the ray's stretch crosses:
-        (pair, octant, distance at which the ray enters the child's cell). ``bounds`` holds per
-        pair the stretch's start and end, widened by the slack, and the slack.
+        (pair, octant, distance at which the ray enters the child's cell). ``per_ray`` holds a
+        row per quantity, a column per pair: origin (3), 1 / direction (3), the stretch's start
+        and end widened by the slack, and the slack (_descend).
 
         The distances to the node's three planes per axis (low side, middle, high side) give
         each half's interval per axis, clipped to the stretch there, before the eight children
         are formed: a child's interval is the intersection of three of them, and it is crossed
         when not empty (up to the slack). The clipping at the halves makes the test
         ``max(tn, start) <= min(tf, end) + slack``, a superset by one slack of the unclipped
-        test's children, in a third of its passes over (pair, child) arrays.
+        test's children, in a third of its passes over (child, pair) arrays. Every array is
+        laid out a row per quantity (numpy runs long rows many times faster than rows of
+        two or three: measured 20x on the broadcasts of this step).
         """
-        T = self.planes[node]  # (n, 3, 3), a copy: worked in place
+        n = len(node)
+        planes = np.take(self.planes, node, axis=1)  # (9, n)
+        lo_t = np.empty((3, 2, n))  # (axis, half, pair); nan: no bound
+        hi_t = np.empty((3, 2, n))
         with np.errstate(invalid="ignore", over="ignore"):
-            T -= o[:, :, None]
-            T *= inv[:, :, None]
-        lo_t = np.minimum(T[:, :, :2], T[:, :, 1:])  # (n, axis, half); nan: no bound
-        hi_t = np.maximum(T[:, :, :2], T[:, :, 1:])
+            for k in range(3):
+                T = planes[3 * k : 3 * k + 3]
+                T -= per_ray[k]
+                T *= per_ray[3 + k]
+                np.minimum(T[:2], T[1:], out=lo_t[k])
+                np.maximum(T[:2], T[1:], out=hi_t[k])
         # nan (a ray in the plane of a slab) stays out of the clipping: fmax / fmin skip it
-        np.fmax(lo_t, bounds[:, 0, None, None], out=lo_t)
-        np.fmin(hi_t, bounds[:, 1, None, None], out=hi_t)
-        hi_t += bounds[:, 2, None, None]
-        # octant = x + 2 y + 4 z (its bit k: the upper half on axis k), by broadcasting into
-        # preallocated arrays (no temporaries: this is the traversal's hottest step)
-        tn = np.empty((len(node), 2, 2, 2))
-        tf = np.empty((len(node), 2, 2, 2))
-        np.fmax(lo_t[:, 2, :, None, None], lo_t[:, 1, None, :, None], out=tn)
-        np.fmax(tn, lo_t[:, 0, None, None, :], out=tn)
-        np.fmin(hi_t[:, 2, :, None, None], hi_t[:, 1, None, :, None], out=tf)
-        np.fmin(tf, hi_t[:, 0, None, None, :], out=tf)
-        tn = tn.reshape(-1, 8)
-        rows, octs = np.nonzero(tn <= tf.reshape(-1, 8))
-        return rows, octs, tn[rows, octs]
+        np.fmax(lo_t, per_ray[6], out=lo_t)
+        np.fmin(hi_t, per_ray[7], out=hi_t)
+        hi_t += per_ray[8]
+        # octant = x + 2 y + 4 z (its bit k: the upper half on axis k): (z, y, x, pair)
+        tn = np.empty((2, 2, 2, n))
+        tf = np.empty((2, 2, 2, n))
+        np.fmax(lo_t[2][:, None, None], lo_t[1][None, :, None], out=tn)
+        np.fmax(tn, lo_t[0][None, None], out=tn)
+        np.fmin(hi_t[2][:, None, None], hi_t[1][None, :, None], out=tf)
+        np.fmin(tf, hi_t[0][None, None], out=tf)
+        at = np.flatnonzero(tn <= tf)
+        octs, rows = np.divmod(at, n)
+        return rows, octs, tn.reshape(-1)[at]
 
     def _rounds(self, rays: Rays, counters: CullingCounters, stop):
         """Walks every ray near to far; yields the candidate hits (ray, polygon, t, t's error)
@@ -255,32 +270,35 @@ class Octree:
         order it enters them: the first ``FIRST_WAVE`` leaves of every ray, then twice as many,
         and so on, until ``stop`` or the last leaf. A polygon in several leaves of a ray is
         tested once (``seen``)."""
-        order = np.lexsort((enter, ri))
+        order = np.lexsort((cell, enter, ri))  # cell: one order, whatever the descent's
         ri, cell, enter = ri[order], cell[order], enter[order]
         first = np.ones(len(ri), dtype=bool)
         np.not_equal(ri[1:], ri[:-1], out=first[1:])
         head = np.nonzero(first)[0]
         rank = np.arange(len(ri)) - np.repeat(head, np.diff(np.append(head, len(ri))))
-        alive = np.zeros(len(rays), dtype=bool)
-        alive[ri[head]] = True
+        going = np.zeros(len(rays), dtype=bool)
         seen = np.zeros(0, dtype=np.int64)  # sorted (ray, polygon) keys tested so far
-        lo, hi = 0, FIRST_WAVE
-        while True:
-            take = (rank >= lo) & (rank < hi) & alive[ri]
-            keys = _sorted_unique(self._pair_keys(ri[take], cell[take]))
+        hi = FIRST_WAVE
+        while len(ri):
+            now = rank < hi
+            keys = _sorted_unique(self._pair_keys(ri[now], cell[now]))
             keys, seen = _new_keys(keys, seen)
             for k in range(0, len(keys), PAIRS_PER_TEST):
                 pri, ppi = np.divmod(keys[k : k + PAIRS_PER_TEST], self.P)
                 pairs = ListedPairs(rays, self.polygons, pri, ppi)
                 yield cull(rays, self.polygons, pairs, counters, self._mag)
-            nxt = (rank == hi) & alive[ri]  # each going ray's next leaf
-            alive[:] = False
-            more = ri[nxt][~stop(ri[nxt], enter[nxt])]
-            if len(more) == 0:
-                return
-            alive[more] = True
-            seen = seen[alive[seen // self.P]]  # forget the keys of rays that left
-            lo, hi = hi, 2 * hi + FIRST_WAVE
+            later = ~now
+            ri, cell, enter, rank = ri[later], cell[later], enter[later], rank[later]
+            nxt = np.nonzero(rank == hi)[0]  # each going ray's next leaf
+            done = nxt[stop(ri[nxt], enter[nxt])]
+            going[:] = False
+            going[ri] = True
+            going[ri[done]] = False
+            if len(done):
+                keep = going[ri]
+                ri, cell, enter, rank = ri[keep], cell[keep], enter[keep], rank[keep]
+            seen = seen[going[seen // self.P]]  # forget the keys of rays that left
+            hi = 2 * hi + FIRST_WAVE
 
     def _pair_keys(self, ri, cell):
         """ray * P + polygon for every polygon of every (ray, cell) pair."""
@@ -408,6 +426,9 @@ class _Builder:
         # polygons all cross the middle; splitting would only copy them).
         per_child = np.bincount(child_pn, minlength=8 * int(split.sum())).reshape(-1, 8)
         stuck = per_child.max(axis=1) >= counts[split]
+        # Cells no larger than their polygons: each polygon would go to several children, the
+        # references multiply and the rays descend further for little gain.
+        stuck |= per_child.sum(axis=1) > SPLIT_GROWTH * counts[split]
         if stuck.any():
             split_ids = np.nonzero(split)[0]
             split[split_ids[stuck]] = False
