@@ -65,7 +65,7 @@ DESCENT_RAYS = 1 << 11  # rays per batch of the descent: its arrays stay in a co
 SPLIT_GROWTH = 2  # a node splits only if its children hold at most this many times its polygons
 FIRST_WAVE = 2  # leaves of every ray tested in the first wave; each next wave about doubles
 KEYS_PER_STEP = 1 << 21  # polygons in the leaves of one group of rays, at most about
-PAIRS_PER_TEST = 1 << 18  # (ray, polygon) pairs given to the culling tests at once
+PAIRS_PER_TEST = 1 << 15  # (ray, polygon) pairs given to the culling tests at once: in cache
 
 
 # (8, 3): octant bit k set = upper half on axis k (octant = x + 2 y + 4 z)
@@ -91,13 +91,19 @@ class Octree:
 
     name = "octree"
 
-    def __init__(self, polygons, leaf_size: int = LEAF_SIZE, max_depth: int = MAX_DEPTH):
+    def __init__(
+        self,
+        polygons,
+        leaf_size: int = LEAF_SIZE,
+        max_depth: int = MAX_DEPTH,
+        split_growth: float = SPLIT_GROWTH,
+    ):
         t0 = time.perf_counter()
         self.polygons = polygons
         self.P = len(polygons)
         plo, phi = polygon_boxes(polygons)
         root_lo, root_hi, self.scale = _root_cell(plo, phi)
-        tree = _Builder(plo, phi, leaf_size, max_depth)
+        tree = _Builder(plo, phi, leaf_size, max_depth, split_growth)
         self.depth = tree.build(root_lo, root_hi)
         # per node, the planes of its cell per axis (low side, middle, high side): row 3 k + j is
         # plane j on axis k, a node per column, what the descent gathers (node-major rows: the
@@ -373,9 +379,9 @@ class _Builder:
     the leaves' polygons and the split nodes' first child (``_leaves``), the children's cells
     (``_child_cells``). Node arrays are appended per level, in the order of the node ids."""
 
-    def __init__(self, plo, phi, leaf_size: int, max_depth: int):
+    def __init__(self, plo, phi, leaf_size: int, max_depth: int, split_growth: float):
         self.plo, self.phi = plo, phi
-        self.leaf_size, self.max_depth = leaf_size, max_depth
+        self.leaf_size, self.max_depth, self.split_growth = leaf_size, max_depth, split_growth
         self.los, self.his, self.first_child = [], [], []
         self.leaf_start, self.leaf_count, self.leaf_polys = [], [], []
         self.n_nodes = 1
@@ -428,7 +434,7 @@ class _Builder:
         stuck = per_child.max(axis=1) >= counts[split]
         # Cells no larger than their polygons: each polygon would go to several children, the
         # references multiply and the rays descend further for little gain.
-        stuck |= per_child.sum(axis=1) > SPLIT_GROWTH * counts[split]
+        stuck |= per_child.sum(axis=1) > self.split_growth * counts[split]
         if stuck.any():
             split_ids = np.nonzero(split)[0]
             split[split_ids[stuck]] = False

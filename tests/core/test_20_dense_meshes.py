@@ -59,10 +59,15 @@ def dense_rays(polys, n, seed):
     return surf, Rays.make(o, unit(aim - o))
 
 
-def test_03_the_octree_gives_the_brute_force_answers_on_a_dense_mesh():
+@pytest.mark.parametrize("split_growth", [np.inf, None])
+def test_03_the_octree_gives_the_brute_force_answers_on_a_dense_mesh(split_growth):
+    # Two trees: split as long as it separates polygons (deep: cells smaller than the
+    # triangles, each in many cells), and the default, which stops where cells get no
+    # larger than their polygons.
     polys = scan_polygons(4000)
-    tree, brute = Octree(polys), BruteForce(polys)
-    assert tree.info()["depth"] >= 6
+    kw = {} if split_growth is None else {"split_growth": split_growth}
+    tree, brute = Octree(polys, **kw), BruteForce(polys)
+    assert tree.info()["depth"] >= (6 if split_growth else 5)
     kt = np.where(np.arange(len(polys)) % 3 == 0, 0.0, 0.7)
     for rays in dense_rays(polys, 1500, 1):
         bp, bt = brute.intersect(rays, CullingCounters())
