@@ -367,7 +367,7 @@ class ListedPairs(PairLayout):
 
     def sphere_terms(self, rays: Rays, polygons, at, ri, pi):
         """oc and b of the pairs at ``at``, for test c."""
-        return self.oc[at], self.b[at]
+        return rows(self.oc, at[0]), self.b[at]
 
 
 def cull(rays: Rays, polygons, pairs, counters: CullingCounters, mag: np.ndarray):
