@@ -35,6 +35,7 @@ from ..geometry.rays import Rays
 from .algorithm_a import trace_pixels, visible_ids
 from .primary import plane_depth
 from .raytree import trace
+from .surface_cells import render_surface_cells
 
 DEFAULT_TOLERANCE = 0.02  # adaptive B: largest corner colour difference left to interpolation
 
@@ -172,12 +173,19 @@ def render_b(ctx, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE):
     scene, stats = ctx.scene, ctx.stats
     cam = scene.camera
     H, W = cam.height, cam.width
-    # In a render region, the lines of every cell that reaches into it (_cells_in_region).
-    ids = visible_ids(ctx, margin=min(n, max(H, W)) - 1)
+    surface = scene.coherence == "surface"
+    # In a render region, the lines of every cell that reaches into it (_cells_in_region; a
+    # surface cell's last line is the next cell's first).
+    ids = visible_ids(ctx, margin=min(n, max(H, W)) - (0 if surface else 1))
     image = np.empty((3, H * W))  # channels first (blend_cells); the caller's copy transposes
     image[:] = np.asarray(scene.background, dtype=np.float64)[:, None]
     pix = np.flatnonzero(ids >= 0)
     if len(pix) == 0:
+        return image.T.reshape(H, W, 3), ids
+    if surface:  # (a cell never reaches past the image: any n beyond its size is one cell)
+        n = min(n, max(H, W))
+        render_surface_cells(ctx, ids, image, pix, n, blend_cells, tolerance if adaptive else None)
+        stats.count("primary_rays_saved", len(pix) - stats.rays["primary"])
         return image.T.reshape(H, W, 3), ids
     pix, rows, cols, cells, pix_cell, offset = _initial_cells(scene, ids, pix, n)
     if ctx.region is not None:

@@ -23,6 +23,7 @@ import numpy as np
 
 from ..geometry.normals import shading_normals
 from ..geometry.rays import EPS, Rays, reflect, refract
+from ..geometry.surfaces import surface_ids
 from ..shading.model import Hits
 
 ROOT, REFLECTED, TRANSMITTED = 0, 1, 2
@@ -81,6 +82,8 @@ def trace(ctx, rays: Rays, poly: np.ndarray, t: np.ndarray):
     the same signature had trees of the same shape (adaptive B uses it).
     """
     scene, stats, model = ctx.scene, ctx.stats, ctx.model
+    # B's cells span surfaces (geometry/surfaces.py): the signature hashes surfaces, not polygons
+    seen = surface_ids(scene.polygons) if scene.coherence == "surface" else None
     levels = []
     level = Level(
         root=np.arange(len(poly)),
@@ -94,7 +97,8 @@ def trace(ctx, rays: Rays, poly: np.ndarray, t: np.ndarray):
         with stats.phase("intersections_colour_shadows"):
             hits = hit_points(scene, level)
             level.colour, lit = model.local(hits, stats, ctx.search, ctx.monitor)
-            level.signature = _mix(_mix(level.poly, lit), level.kind)
+            ident = level.poly if seen is None else seen[level.poly]
+            level.signature = _mix(_mix(ident, lit), level.kind)
         levels.append(level)
         if depth == scene.max_depth or not model.branches:
             break

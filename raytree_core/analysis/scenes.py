@@ -211,12 +211,28 @@ def scan_mesh(n_polygons):
     return verts, faces
 
 
-def scanned_scene(n_polygons, width=640, height=480, depth=2, lights=2):
+def vertex_normals(verts, faces):
+    """Per-corner normals (faces * 3, 3) of a triangle mesh shaded smooth: at each vertex the
+    sum of its faces' area-weighted normals, as Blender's Shade Smooth gives."""
+    face_normal = np.cross(
+        verts[faces[:, 1]] - verts[faces[:, 0]], verts[faces[:, 2]] - verts[faces[:, 0]]
+    )
+    normal = np.zeros_like(verts)
+    for k in range(3):
+        np.add.at(normal, faces[:, k], face_normal)
+    normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+    return normal[faces].reshape(-1, 3)
+
+
+def scanned_scene(n_polygons, width=640, height=480, depth=2, lights=2, smooth=False):
     """About ``n_polygons`` polygons: scan_mesh's figure (slightly glossy, ks = 0.2, so every
     hit on it spawns a reflected ray) standing on a floor, ``lights`` point lights, the camera
-    framing the figure."""
+    framing the figure; ``smooth``: the figure shaded smooth (vertex_normals), as a scan is."""
     verts, faces = scan_mesh(n_polygons - 1)
     floor = [[-6, -6, 0], [6, -6, 0], [6, 6, 0], [-6, 6, 0]]
+    figure = {"name": "scan", "vertices": verts.tolist(), "faces": faces.tolist(), "material": 0}
+    if smooth:
+        figure["corner_normals"] = vertex_normals(verts, faces).tolist()
     return scene_json(
         camera_json([0.0, -5.5, 2.6], [0.0, 0.0, 1.4], [0, 0, 1], 45, width, height),
         [
@@ -224,7 +240,7 @@ def scanned_scene(n_polygons, width=640, height=480, depth=2, lights=2):
             material_json("floor", [0.5, 0.55, 0.6], 0.2, 0.8, 0.1, 10.0),
         ],
         [
-            {"name": "scan", "vertices": verts.tolist(), "faces": faces.tolist(), "material": 0},
+            figure,
             quad("floor", floor, 1),
         ],
         [
@@ -265,6 +281,37 @@ def cornell_box(width=640, height=480, depth=2):
             for i in range(2)
         ],
         background=[0.0, 0.0, 0.0],
+        ambient=[0.1, 0.1, 0.1],
+        max_depth=depth,
+    )
+
+
+def box_field(n_boxes, seed, width=640, height=480, depth=2):
+    """Held-out scenes for B's speed: ``n_boxes`` boxes of random sizes and four materials
+    (one glossy, ks = 0.4) scattered by ``seed`` on a floor, two point lights, seen from a
+    corner of the field."""
+    rng = np.random.default_rng(seed)
+    mats = [
+        material_json("floor", [0.6, 0.6, 0.55], 0.2, 0.8, 0.1, 20.0),
+        material_json("red", [0.8, 0.25, 0.2], 0.2, 0.8, 0.0, 10.0),
+        material_json("blue", [0.2, 0.3, 0.8], 0.2, 0.7, 0.4, 40.0),
+        material_json("white", [0.85, 0.85, 0.85], 0.2, 0.8, 0.1, 20.0),
+    ]
+    meshes = [quad("floor", [[-12, -12, 0], [12, -12, 0], [12, 12, 0], [-12, 12, 0]], 0)]
+    for k in range(n_boxes):
+        cx, cy = rng.uniform(-8, 8, size=2)
+        sx, sy, sz = rng.uniform(0.4, 1.6, size=3)
+        meshes.append(box(cx, cy, 0.0, sx, sy, sz * 1.5, 1 + k % 3))
+    eye = [-11.0 + 3 * (seed % 3), -13.0, 6.0 + seed % 2]
+    return scene_json(
+        camera_json(eye, [0.0, 0.0, 0.5], [0, 0, 1], 50, width, height),
+        mats,
+        meshes,
+        [
+            {"type": "point", "position": [5.0 * (-1) ** i, 4.0 - 6 * i, 7.0], "intensity": 0.6}
+            for i in range(2)
+        ],
+        background=[0.05, 0.05, 0.08],
         ambient=[0.1, 0.1, 0.1],
         max_depth=depth,
     )

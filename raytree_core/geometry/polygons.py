@@ -58,6 +58,7 @@ class Polygons:
     extent: float  # diagonal of the bounding box of all vertices
     n_split: int = 0  # faces split into triangles for leaving their plane
     smooth: np.ndarray | None = None  # (P,) shaded with interpolated corner normals (normals.py)
+    mesh_id: np.ndarray | None = None  # (P,) the input mesh (object) of each polygon
 
     def __len__(self) -> int:
         return len(self.count)
@@ -128,6 +129,8 @@ class Polygons:
             extent=extent,
             n_split=n_split,
             smooth=None if smooth_face is None else smooth_face[face_id],
+            # (through face_id, so the triangles of a split face keep their mesh)
+            mesh_id=np.repeat(np.arange(len(mesh_faces)), [len(f) for f in mesh_faces])[face_id],
         )
 
 

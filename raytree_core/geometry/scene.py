@@ -26,6 +26,7 @@ FORMAT = "raytree-scene"
 VERSION = 1
 SHADING_MODELS = ("paper", "calibrated")
 VISIBILITY_RULES = ("nearest", "paper")
+COHERENCE_RULES = ("surface", "polygon")  # Algorithm B's cells (geometry/surfaces.py)
 NORMAL_RULES = ("smooth", "flat")  # shading normals: interpolated corner normals, or the plane's
 REFERENCE_POWER_W = 1000.0  # calibrated mode: a lamp of intensity 1.0 without power_w
 MAX_TREE_DEPTH = 64  # a deeper tree is certainly a typo, and its cost is exponential
@@ -102,6 +103,7 @@ class Scene:
     max_depth: int
     shading: str = "paper"
     visibility: str = "nearest"
+    coherence: str = "surface"  # Algorithm B's cells: "surface" (across polygons) or "polygon"
     min_distance: float = 1.0  # guard of the 1/D combination (see raytree.py)
     normals: str = "smooth"  # "flat": the plane's normal even where corner normals are given
     source: str = "<dict>"
@@ -620,6 +622,7 @@ def _build(data: Any, name: str) -> Scene:
         )
     shading = _choice(data, "shading", SHADING_MODELS, "model")
     visibility = _choice(data, "visibility", VISIBILITY_RULES, "rule")
+    coherence = _choice(data, "coherence", COHERENCE_RULES, "rule")
     normals = _choice(data, "normals", NORMAL_RULES, "rule")
     if normals == "flat":  # the paper's look: each polygon's own plane normal
         corner_normals = None
@@ -643,6 +646,7 @@ def _build(data: Any, name: str) -> Scene:
         max_depth=max_depth,
         shading=shading,
         visibility=visibility,
+        coherence=coherence,
         min_distance=float(min_distance),
         normals=normals,
         source=name,

@@ -55,6 +55,7 @@ def test_02_one_polygon_over_the_whole_image_takes_four_rays_per_cell(n):
         height=32,
         ambient=(0.3, 0.3, 0.3),
     )
+    spec["coherence"] = "polygon"  # the paper's cells, one polygon each
     a = render(spec, "A")
     b = render(spec, "B", mesh=n)
     assert a.stats["rays"]["primary"] == 48 * 32
@@ -128,6 +129,7 @@ def shadow_scene():
 
 def test_04_adaptive_refines_across_a_shadow_edge_and_leaves_flat_areas_alone():
     spec = shadow_scene()
+    spec["coherence"] = "polygon"  # the paper's cells, which interpolate across shadow edges
     a = render(spec, "A")
     b = render(spec, "B", mesh=8)
     ad = render(spec, "B-adaptive", mesh=8)
@@ -162,6 +164,7 @@ def test_06_a_mesh_larger_than_the_image_is_one_cell_per_polygon(algorithm):
     """Cells are cut at their polygon's envelope, so any mesh at least the image's size makes
     one cell per polygon: a huge n (past 32-bit integers) gives that same image."""
     spec = shadow_scene()
+    spec["coherence"] = "polygon"  # the paper's cells, one polygon each
     side = max(spec["camera"]["width"], spec["camera"]["height"])
     whole = render(spec, algorithm, mesh=side)
     huge = render(spec, algorithm, mesh=10**12)
