@@ -10,13 +10,26 @@ from .primary import plane_depth, visible_polygons
 from .raytree import trace
 
 ROOTS_PER_CHUNK = 1 << 15  # bounds memory: the tree of a chunk holds a few times this many rays
+# The nodes one chunk's tree may hold (limits.TREE_BYTES): a chunk of roots whose trees have
+# been seen to hold k nodes each is NODE_BUDGET / 2k roots (twice: margin for the next part of
+# the image), within [roots_per_chunk, ROOTS_PER_CHUNK].
+NODE_BUDGET = 1 << 17
 
 
 def roots_per_chunk(scene) -> int:
-    """Fewer roots per chunk when every hit may branch in two (reflection and transmission)."""
+    """The first chunk's roots: few enough when every hit may branch in two (reflection and
+    transmission) down to the scene's depth, the worst case before any tree is seen."""
     fan_out = 2 if (scene.uses_reflection and scene.uses_transmission) else 1
     growth = fan_out ** (scene.max_depth - 1)
     return max(256, ROOTS_PER_CHUNK // min(growth, 1 << 7))
+
+
+def _next_chunk(first, nodes_per_root) -> int:
+    """The roots of the next chunk, from the most nodes per root a chunk had so far: the chunk
+    of a deep tree grows from the worst case's 256 roots to what its trees really hold (the
+    image is the same: each root's tree is its own, whatever its chunk holds)."""
+    fit = int(NODE_BUDGET // (2 * max(nodes_per_root, 1.0)))
+    return max(first, min(ROOTS_PER_CHUNK, fit))
 
 
 def trace_pixels(ctx, ids, pix, fraction=(0.0, 1.0)):
@@ -34,9 +47,11 @@ def trace_pixels(ctx, ids, pix, fraction=(0.0, 1.0)):
         return ctx.pool.trace(ctx, cam.eye, d, poly, plane_depth(scene, d, poly), fraction)
     colour = np.zeros((len(pix), 3))
     signature = np.zeros(len(pix), dtype=np.uint64)
-    step = roots_per_chunk(scene)
+    first = step = roots_per_chunk(scene)
     f0, f1 = fraction
-    for s in range(0, len(pix), step):
+    s, most = 0, 0.0
+    rays_of = ctx.stats.rays
+    while s < len(pix):
         monitor.check()
         monitor.progress(f0 + (f1 - f0) * s / max(1, len(pix)), "tracing ray trees")
         chunk = pix[s : s + step]
@@ -44,9 +59,14 @@ def trace_pixels(ctx, ids, pix, fraction=(0.0, 1.0)):
         d = cam.directions(rows, cols)
         poly = flat_ids[chunk]
         rays = Rays.make(cam.eye, d)
+        before = rays_of["reflected"] + rays_of["transmitted"]
         colour[s : s + step], signature[s : s + step] = trace(
             ctx, rays, poly, plane_depth(scene, d, poly)
         )
+        children = rays_of["reflected"] + rays_of["transmitted"] - before
+        most = max(most, 1 + children / len(chunk))
+        s += step
+        step = _next_chunk(first, most)
     return colour, signature
 
 

@@ -10,11 +10,11 @@ coherence, as in pixel-selected ray tracing.
   that surface too (a thin object or an edge crossing the cell without touching a corner still
   splits it), and the corners' trees agree (their signatures: the surfaces every node hit and
   which lights reached each node; so a shadow edge, or a reflection of another object, splits
-  the cell). And every covered pixel's *preview* (its local colour with no shadow: the
-  shading model's lights, shading normals and highlights, with no shadow ray cast, a fraction
-  of a tree's cost) is the blend of the corners' previews to within PREVIEW_TOLERANCE, so a
-  highlight or a bump narrower than the cell, which no corner saw, splits it too. Adaptive B
-  also splits where the corner colours spread beyond its tolerance.
+  the cell). And on smooth-shaded polygons every covered pixel's *preview* (its local colour
+  with no shadow: the shading model's lights, shading normals and highlights, with no shadow
+  ray cast, a fraction of a tree's cost) is the blend of the corners' previews to within
+  PREVIEW_TOLERANCE, so a highlight or a bump narrower than the cell, which no corner saw,
+  splits it too. Adaptive B also splits where the corner colours spread beyond its tolerance.
 * Splitting. A cell that does not agree is split in four at its middle line and column, whose
   new corners are traced, down to cells of 2 x 2 pixels, where every pixel is a corner and the
   image is A's. So silhouettes, creases between surfaces and shadow edges are A's pixels.
@@ -53,7 +53,12 @@ def render_surface_cells(ctx, ids, image, pix, n, blend_cells, tolerance=None):
     H, W = scene.camera.height, scene.camera.width
     flat_ids = ids.ravel()
     surface = np.append(surface_ids(scene.polygons), -1)[flat_ids]  # -1: nothing seen
-    preview = _previews(ctx, ids, pix)
+    # Previews where the shading normal varies inside a polygon (smooth shading): on a plane
+    # the light varies as smoothly as the paper's B assumes within its polygon.
+    curved = np.zeros(H * W, dtype=bool)
+    if scene.smooth:
+        curved[pix] = scene.polygons.smooth[flat_ids[pix]]
+    preview = _previews(ctx, ids, pix[curved[pix]]) if curved.any() else None
     traced = np.zeros(H * W, dtype=bool)
     signature = np.zeros(H * W, dtype=np.uint64)
     rows, cols = np.divmod(pix, W)
@@ -68,7 +73,9 @@ def render_surface_cells(ctx, ids, image, pix, n, blend_cells, tolerance=None):
         corner = _corner_pixels(cells, W)
         _trace_new(ctx, ids, image, traced, signature, corner)
         agree = _agreeing(cells, pix_cell, pix, corner, surface, signature, image, tolerance)
-        agree &= ~_unlike_blend(cells, pix_cell, pix, (rows, cols), corner, preview, blend_cells)
+        if preview is not None:
+            at = (rows, cols, curved)
+            agree &= ~_unlike_blend(cells, pix_cell, pix, at, corner, preview, blend_cells)
         done = agree[pix_cell] & ~traced[pix]
         if done.any():
             cell = pix_cell[done]
@@ -159,16 +166,22 @@ def _agreeing(cells, pix_cell, pix, corner, surface, signature, image, tolerance
 
 
 def _unlike_blend(cells, pix_cell, pix, at, corner, preview, blend_cells):
-    """(cells,) the cells holding a pixel whose preview (_previews) differs from the blend of
-    the corners' previews by more than PREVIEW_TOLERANCE in some channel: a highlight, a bump
-    or a fall-off of light inside the cell that the corners alone would blend away. (Where the
-    light varies smoothly, the previews blend as well as the colours, and the cell is whole.)"""
+    """(cells,) the cells holding a curved pixel (``at``: rows, columns, curved per flat pixel)
+    whose preview (_previews) differs from the blend of the corners' previews by more than
+    PREVIEW_TOLERANCE in some channel: a highlight, a bump or a fall-off of light inside the
+    cell that the corners alone would blend away. (Where the light varies smoothly, the
+    previews blend as well as the colours, and the cell is whole.)"""
+    rows, cols, curved = at
+    sel = np.flatnonzero(curved[pix])
+    if not len(sel):
+        return np.zeros(len(cells), dtype=bool)
+    cell = pix_cell[sel]
     corner_preview = np.take(preview, corner.ravel(), axis=0).reshape(4, -1, 3)
     as_b = np.concatenate([np.zeros((len(cells), 1), np.int64), cells], axis=1)
-    offset = (at[0] - cells[pix_cell, 0], at[1] - cells[pix_cell, 2])
-    blended = blend_cells(corner_preview.astype(np.float64), as_b, pix_cell, offset)
-    off = np.abs(preview[pix].T - blended).max(axis=0) > PREVIEW_TOLERANCE
-    return np.bincount(pix_cell, weights=off, minlength=len(cells)) > 0
+    offset = (rows[sel] - cells[cell, 0], cols[sel] - cells[cell, 2])
+    blended = blend_cells(corner_preview.astype(np.float64), as_b, cell, offset)
+    off = np.abs(preview[pix[sel]].T - blended).max(axis=0) > PREVIEW_TOLERANCE
+    return np.bincount(cell, weights=off, minlength=len(cells)) > 0
 
 
 class _Unoccluded:
