@@ -97,7 +97,10 @@ class _Corners:
         keys = poly.astype(np.int64) * self.npix + pix
         if not self.reuse:
             return self._trace(keys)
-        new = np.setdiff1d(np.unique(keys), self.keys, assume_unique=True)
+        new, _, _ = _sorted_unique(keys)
+        if len(self.keys):  # those not kept already (the kept keys are sorted)
+            at = np.minimum(np.searchsorted(self.keys, new), len(self.keys) - 1)
+            new = new[self.keys[at] != new]
         if len(new):
             self._keep(new, *self._trace(new))
         at = np.searchsorted(self.keys, keys)
@@ -358,10 +361,21 @@ def _split(cells, pix_cell, split, rows, cols, exact, H, W):
     # pixel: one int64 key (a row-wise unique over the 5 columns sorts far more slowly).
     c64 = all_cells.astype(np.int64)
     key = (c64[:, 0] * H + c64[:, 1]) * W + c64[:, 3]
-    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    _, first, inv = _sorted_unique(key)
     uniq = all_cells[first]
-    inv = inv.ravel()
     new_pix_cell = np.empty_like(pix_cell)
     new_pix_cell[np.nonzero(keep)[0]] = inv[: len(kc)]
     new_pix_cell[np.nonzero(moving)[0]] = inv[len(kc) :]
     return uniq, new_pix_cell
+
+
+def _sorted_unique(keys):
+    """np.unique(keys, return_index=True, return_inverse=True) by a stable sort and a mask:
+    numpy 2's unique hashes, several times slower on these int64 keys than a sort."""
+    order = np.argsort(keys, kind="stable")
+    ordered = keys[order]
+    head = np.ones(len(keys), dtype=bool)
+    head[1:] = ordered[1:] != ordered[:-1]
+    inverse = np.empty(len(keys), dtype=np.int64)
+    inverse[order] = np.cumsum(head) - 1
+    return ordered[head], order[head], inverse
