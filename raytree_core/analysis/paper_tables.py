@@ -17,6 +17,7 @@ paper's Burroughs A10F. What matches the paper and what does not: docs/paper-tab
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 
@@ -152,7 +153,9 @@ def image_difference(a: np.ndarray, b: np.ndarray, covered: np.ndarray) -> dict:
 
 def run_scene(scene, repeat: int = 1) -> dict:
     """Renders one Scene with A and with B (n = MESH), A and B alternately ``repeat`` times;
-    keeps each algorithm's fastest render (the one least disturbed by other work)."""
+    keeps each algorithm's fastest render (the one least disturbed by other work). B with the
+    paper's cells, one polygon each (the tables are the paper's)."""
+    scene = dataclasses.replace(scene, coherence="polygon")
     best: dict = {}
     for _ in range(repeat):
         for algo in ("A", "B"):
