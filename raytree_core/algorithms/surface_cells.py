@@ -204,20 +204,27 @@ def _previews(ctx, ids, pix):
     for s in range(0, len(pix), step):
         ctx.monitor.check()
         chunk = pix[s : s + step]
-        rows, cols = np.divmod(chunk, cam.width)
-        d = cam.directions(rows, cols)
-        poly = ids.ravel()[chunk]
-        level = Level(
-            root=np.arange(len(chunk)),
-            parent=np.full(len(chunk), -1),
-            kind=np.zeros(len(chunk), dtype=np.int64),
-            rays=Rays.make(cam.eye, d),
-            poly=poly,
-            t=plane_depth(scene, d, poly),
-        )
-        colour, _ = ctx.model.local(hit_points(scene, level), stats, _Unoccluded())
-        out[chunk] = colour
+        out[chunk], _ = local_at_pixels(ctx, ids, chunk, _Unoccluded(), stats)
     return out
+
+
+def local_at_pixels(ctx, ids, pix, search, stats):
+    """(colour (N, 3), lit bits (N,)) of the shading model's local light at the primary hits
+    of the pixels ``pix`` (flat indices; ``search`` answers the shadow rays)."""
+    scene = ctx.scene
+    cam = scene.camera
+    rows, cols = np.divmod(pix, cam.width)
+    d = cam.directions(rows, cols)
+    poly = ids.ravel()[pix]
+    level = Level(
+        root=np.arange(len(pix)),
+        parent=np.full(len(pix), -1),
+        kind=np.zeros(len(pix), dtype=np.int64),
+        rays=Rays.make(cam.eye, d),
+        poly=poly,
+        t=plane_depth(scene, d, poly),
+    )
+    return ctx.model.local(hit_points(scene, level), stats, search)
 
 
 def _split(cells, pix_cell, rows, cols, H, W):

@@ -14,43 +14,29 @@ import numpy as np
 
 from ..accel import make_search
 from ..algorithms.context import RenderContext
-from ..algorithms.primary import primary_visibility
-from ..algorithms.raytree import Level, hit_points
+from ..algorithms.primary import visible_polygons
 from ..algorithms.stats import RenderStats
-from ..geometry.rays import Rays
+from ..algorithms.surface_cells import local_at_pixels
 from ..geometry.surfaces import surface_ids
 from ..io.imageio import to_8bit
 
 
-def lit_bits(scene, ids, depth) -> np.ndarray:
+def lit_bits(scene, ids) -> np.ndarray:
     """(H, W) int64: which lights reach each pixel's primary hit (bit k: light k), -1 where
     no polygon is seen."""
-    cam = scene.camera
     pix = np.flatnonzero(ids.ravel() >= 0)
-    rows, cols = np.divmod(pix, cam.width)
-    poly = ids.ravel()[pix]
     stats = RenderStats(scene, "A")
     ctx = RenderContext(scene, make_search(scene.polygons, 1), stats)
-    d = cam.directions(rows, cols)
-    level = Level(
-        root=np.arange(len(pix)),
-        parent=np.full(len(pix), -1),
-        kind=np.zeros(len(pix), dtype=np.int64),
-        rays=Rays.make(cam.eye, d),
-        poly=poly,
-        t=depth.ravel()[pix],
-    )
-    _, lit = ctx.model.local(hit_points(scene, level), stats, ctx.search)
     out = np.full(ids.size, -1, dtype=np.int64)
-    out[pix] = lit
+    out[pix] = local_at_pixels(ctx, ids, pix, ctx.search, stats)[1]
     return out.reshape(ids.shape)
 
 
 def edge_mask(scene) -> np.ndarray:
     """(H, W) bool: pixels within 1 pixel of a change of surface or of lit bits."""
-    ids, depth = primary_visibility(scene)
+    ids = visible_polygons(scene)
     surface = np.append(surface_ids(scene.polygons), -1)[ids]
-    mask = _near_change(surface) | _near_change(lit_bits(scene, ids, depth))
+    mask = _near_change(surface) | _near_change(lit_bits(scene, ids))
     return mask
 
 
