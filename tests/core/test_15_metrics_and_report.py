@@ -90,7 +90,9 @@ def _lit_floor(width=32, height=24):
 
 
 def test_06_comparison_records_and_report(tmp_path):
-    res = compare_mesh_sizes(_lit_floor(), sizes=[2, 4], out_dir=tmp_path)
+    # the paper's cells, one polygon each (n = 2 is then A)
+    spec = dict(_lit_floor(), coherence="polygon")
+    res = compare_mesh_sizes(spec, sizes=[2, 4], out_dir=tmp_path)
     recs = res["records"]
     assert [(r["algorithm"], r["mesh"]) for r in recs] == [
         ("A", 1),

@@ -68,14 +68,20 @@ def test_01_diffuse_scene_is_the_same_image_at_every_scale(algorithm):
 def test_02_reflection_and_transmission_follow_one_over_d(algorithm):
     # min_distance scales with the scene (1e-3 of it), so D >= min_distance at every scale and
     # the paper's C = L + ks C_B / D + kt C_C / D holds: the child part scales by 1 / s.
-    local = render(room(on=True, depth=1, min_distance=1e-3), algorithm).image.astype(float)
-    one = render(room(on=True, min_distance=1e-3), algorithm).image.astype(float)
+    # (B with the paper's cells, which the geometry alone fixes: the cells across surfaces
+    # also split on the trees and on colours, which change with the depth and the scale.)
+    def paper(sc):
+        return dict(sc, coherence="polygon")
+
+    local = render(paper(room(on=True, depth=1, min_distance=1e-3)), algorithm).image
+    local = local.astype(float)
+    one = render(paper(room(on=True, min_distance=1e-3)), algorithm).image.astype(float)
     child = one - local
     assert child.max() > 0.1  # reflection and transmission show
     bare = (local == 0).all(axis=-1) & (one > 0).any(axis=-1)  # mirror and glass pixels
     assert bare.sum() >= 10
     for s in SCALES:
-        img = render(transformed(room(on=True, min_distance=1e-3), scale=s), algorithm)
+        img = render(paper(transformed(room(on=True, min_distance=1e-3), scale=s)), algorithm)
         assert_finite(img)
         im = img.image.astype(float)
         expect = local + child / s

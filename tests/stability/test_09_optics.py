@@ -166,6 +166,7 @@ def test_04_total_internal_reflection_where_snell_says():
 def test_05_adaptive_b_resolves_the_critical_angle_like_a():
     sc = tir_scene()
     sc["max_depth"] = 2
+    sc["coherence"] = "polygon"  # the paper's cells (the surface cells blend the 1/D fall-off)
     a, b = render(sc, "A"), render(sc, "B-adaptive")
     np.testing.assert_array_equal(b.image, a.image)
     plain = render(sc, "B")

@@ -180,6 +180,7 @@ def test_05_b_sees_a_one_pixel_spot_only_at_a_cell_corner(adaptive):
     a cell, neither B nor adaptive B (whose corners all agree, unlit) shows it."""
     algorithm = "B-adaptive" if adaptive else "B"
     sc, _ = spot_at_pixel(12, 8, 1e-6, 0.0)
+    sc["coherence"] = "polygon"  # the paper's cells (plain B blends across a light's edge)
     r = render(sc, algorithm)
     base = GREY * KA
     peak = GREY * (KA + KD * floor_diffuse(sc, SPOT_AT)[12, 8])
@@ -194,6 +195,7 @@ def test_05_b_sees_a_one_pixel_spot_only_at_a_cell_corner(adaptive):
     else:  # blended over the cells round the corner
         assert lit.sum() > 1
     sc, _ = spot_at_pixel(13, 10, 1e-6, 0.0)
+    sc["coherence"] = "polygon"
     r = render(sc, algorithm)
     np.testing.assert_allclose(r.image, base, rtol=1e-6)
 
