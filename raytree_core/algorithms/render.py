@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import operator
 from dataclasses import dataclass
 
@@ -58,6 +59,8 @@ def render(
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
     spec = algorithm_row(algorithm)
+    if spec.base == "A" and scene.coherence != "polygon":  # only B's cells use surfaces
+        scene = dataclasses.replace(scene, coherence="polygon")
     workers = check_workers(workers)
     if spec.needs_mesh and (
         isinstance(mesh, bool) or not isinstance(mesh, (int, np.integer)) or mesh < 1
