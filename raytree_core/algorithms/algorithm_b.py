@@ -35,6 +35,7 @@ from ..geometry.rays import Rays
 from .algorithm_a import trace_pixels, visible_ids
 from .primary import plane_depth
 from .raytree import trace
+from .surface_cells import render_surface_cells
 
 DEFAULT_TOLERANCE = 0.02  # adaptive B: largest corner colour difference left to interpolation
 
@@ -96,7 +97,10 @@ class _Corners:
         keys = poly.astype(np.int64) * self.npix + pix
         if not self.reuse:
             return self._trace(keys)
-        new = np.setdiff1d(np.unique(keys), self.keys, assume_unique=True)
+        new, _, _ = _sorted_unique(keys)
+        if len(self.keys):  # those not kept already (the kept keys are sorted)
+            at = np.minimum(np.searchsorted(self.keys, new), len(self.keys) - 1)
+            new = new[self.keys[at] != new]
         if len(new):
             self._keep(new, *self._trace(new))
         at = np.searchsorted(self.keys, keys)
@@ -172,12 +176,19 @@ def render_b(ctx, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE):
     scene, stats = ctx.scene, ctx.stats
     cam = scene.camera
     H, W = cam.height, cam.width
-    # In a render region, the lines of every cell that reaches into it (_cells_in_region).
-    ids = visible_ids(ctx, margin=min(n, max(H, W)) - 1)
+    surface = scene.coherence == "surface"
+    # In a render region, the lines of every cell that reaches into it (_cells_in_region; a
+    # surface cell's last line is the next cell's first).
+    ids = visible_ids(ctx, margin=min(n, max(H, W)) - (0 if surface else 1))
     image = np.empty((3, H * W))  # channels first (blend_cells); the caller's copy transposes
     image[:] = np.asarray(scene.background, dtype=np.float64)[:, None]
     pix = np.flatnonzero(ids >= 0)
     if len(pix) == 0:
+        return image.T.reshape(H, W, 3), ids
+    if surface:  # (a cell never reaches past the image: any n beyond its size is one cell)
+        n = min(n, max(H, W))
+        render_surface_cells(ctx, ids, image, pix, n, blend_cells, tolerance if adaptive else None)
+        stats.count("primary_rays_saved", len(pix) - stats.rays["primary"])
         return image.T.reshape(H, W, 3), ids
     pix, rows, cols, cells, pix_cell, offset = _initial_cells(scene, ids, pix, n)
     if ctx.region is not None:
@@ -350,10 +361,21 @@ def _split(cells, pix_cell, split, rows, cols, exact, H, W):
     # pixel: one int64 key (a row-wise unique over the 5 columns sorts far more slowly).
     c64 = all_cells.astype(np.int64)
     key = (c64[:, 0] * H + c64[:, 1]) * W + c64[:, 3]
-    _, first, inv = np.unique(key, return_index=True, return_inverse=True)
+    _, first, inv = _sorted_unique(key)
     uniq = all_cells[first]
-    inv = inv.ravel()
     new_pix_cell = np.empty_like(pix_cell)
     new_pix_cell[np.nonzero(keep)[0]] = inv[: len(kc)]
     new_pix_cell[np.nonzero(moving)[0]] = inv[len(kc) :]
     return uniq, new_pix_cell
+
+
+def _sorted_unique(keys):
+    """np.unique(keys, return_index=True, return_inverse=True) by a stable sort and a mask:
+    numpy 2's unique hashes, several times slower on these int64 keys than a sort."""
+    order = np.argsort(keys, kind="stable")
+    ordered = keys[order]
+    head = np.ones(len(keys), dtype=bool)
+    head[1:] = ordered[1:] != ordered[:-1]
+    inverse = np.empty(len(keys), dtype=np.int64)
+    inverse[order] = np.cumsum(head) - 1
+    return ordered[head], order[head], inverse
