@@ -22,7 +22,7 @@ Sections (``SECTIONS``; ``run(only=...)`` picks some):
 * coherence: A, B n = 2, 3, 4 and B-adaptive n = 8 at 640x480 on held-out scenes (none in
   blend_samples: ``held_out_scenes``) and on room.json, processor time, alternately;
 * speckle: D (B n = 4 over the octree) against C on the 70k scan: primary rays, and pixels
-  darker than C's away from silhouettes and shadow edges (benchmark_report.MASK);
+  darker than C's away from silhouettes and shadow edges (coherence.edge_mask);
 * blender (only when asked): F12 at 1920x1080 on Blender's default cube, bpy in a fresh
   process per render, 1 and 2 workers, alternately;
 * dask (only when asked; dask is imported then): a 2-worker Dask LocalCluster against 2 local
@@ -47,7 +47,6 @@ import time
 
 import numpy as np
 
-from ..accel import make_search
 from ..accel.brute_force import BruteForce
 from ..accel.culling import CullingCounters
 from ..accel.octree import MIN_POLYGONS, Octree
@@ -55,6 +54,7 @@ from ..algorithms.render import render
 from ..geometry.rays import Rays
 from ..geometry.scene import load_scene
 from . import benchmark_report as report
+from . import coherence
 from .metrics import image_errors
 from .scenes import (
     ROOM_MATERIALS,
@@ -635,52 +635,26 @@ def bench_coherence(quick, scenes_dir, log=_quiet):
 # ---------------------------------------------------------------- speckle on the dense mesh
 
 
-def lit_lights(scene, polygon_ids) -> np.ndarray:
-    """Per pixel, a bit per light: set where the light reaches the point the pixel's primary
-    ray hits (no opaque polygon on the way, the light on the side the camera sees). The hit is
-    the pixel's ray against its polygon's plane; one batch of shadow rays per light. A spot's
-    cone is not looked at (the scenes measured have point lights)."""
-    polys, cam = scene.polygons, scene.camera
-    index = np.full(int(polys.face_id.max()) + 1, -1, dtype=np.int64)
-    index[polys.face_id] = np.arange(len(polys))
-    rows, cols = np.nonzero(polygon_ids >= 0)
-    p = index[polygon_ids[rows, cols]]
-    d = cam.directions(rows, cols)
-    n = polys.normal[p]
-    nd = np.einsum("ij,ij->i", n, d)
-    t = (polys.plane_d[p] - n @ cam.eye) / nd
-    point = cam.eye + t[:, None] * d
-    search = make_search(polys)
-    kt = scene.materials.kt[polys.material]
-    lit = np.zeros(polygon_ids.shape, dtype=np.int64)
-    for li, light in enumerate(scene.lights):
-        to = light.position - point
-        dist = np.linalg.norm(to, axis=1)
-        L = to / dist[:, None]
-        s = search.transmittance(Rays.make(point, L, tmax=dist, skip=p), kt, CullingCounters())
-        facing = np.einsum("ij,ij->i", n, L) * nd < 0  # light and camera on the same side
-        lit[rows, cols] |= ((s > 0) & facing).astype(np.int64) << li
-    return lit
-
-
 def bench_speckle(quick, log=_quiet):
-    """D (B n = 4 over the octree) against C on the 70k scan: primary rays, and the pixels
-    darker than C's by more than 16/255, in all and away from silhouettes and shadow edges
-    (report.MASK over the objects seen and the lights lit)."""
+    """D (B n = 4 over the octree, its cells across surfaces) against C on the 70k scan shaded
+    smooth, as a scan is (a flat-shaded mesh has no continuous shading normal for a cell to
+    span): primary rays, and the pixels darker than C's by more than 16/255, in all and away
+    from edges (coherence.edge_mask: within 1 pixel of a change of surface or of lit lights)."""
     w, h = _size(quick)
-    scene, faces = scan_scene(70000, w, h)
+    scene = load_scene(scanned_scene(70000, w, h, smooth=True))
     c = render(scene, "C")
     d = render(scene, "D", mesh=4, **B_OPTIONS)
-    steady = report.MASK(report.face_owner(faces, c.polygon_ids), lit_lights(scene, c.polygon_ids))
+    away = ~coherence.edge_mask(scene)
+    dark = coherence.darker_than(c.image, d.image)
     out = {
         "image": f"{w}x{h}",
         "c_primary": c.stats["rays"]["primary"],
         "d_primary": d.stats["rays"]["primary"],
         "c_rays": c.stats["rays"]["total"],
         "d_rays": d.stats["rays"]["total"],
-        "darker_all": report.darker_pixels(d.image, c.image),
-        "darker_steady": report.darker_pixels(d.image, c.image, steady),
-        "steady_pixels": int(np.count_nonzero(steady)),
+        "darker_all": int(dark.sum()),
+        "darker_steady": int((dark & away).sum()),
+        "steady_pixels": int(away.sum()),
     }
     log(f"speckle: {out}")
     return out

@@ -8,13 +8,6 @@ Nothing here times or renders anything, so all of it is tested on hand-made inpu
 
 from __future__ import annotations
 
-import numpy as np
-
-from ..io.imageio import srgb_encode
-
-DARKER = 16 / 255  # issue's speckle threshold, on sRGB-encoded 8-bit-scale values
-
-
 # ---------------------------------------------------------------- verdicts
 
 
@@ -56,55 +49,6 @@ def best(runs: list[dict], key: str = "cpu_seconds") -> dict | None:
     failed runs; None when every run failed."""
     ok = [r for r in runs if "error" not in r and r.get(key) is not None]
     return min(ok, key=lambda r: r[key]) if ok else None
-
-
-# ---------------------------------------------------------------- the speckle measure
-
-
-def steady_mask(owner: np.ndarray, lit: np.ndarray) -> np.ndarray:
-    """Pixels away from silhouettes and shadow edges: those whose 3x3 neighbourhood sees one
-    surface (one ``owner``: the object a pixel's polygon belongs to, -1 for the background) and
-    one set of lit lights (``lit``: a bit per light). A neighbourhood cut by the image border
-    counts only its pixels inside. Background pixels are never steady. The measure of B's
-    speckle counts only these, since at an edge any interpolation may differ from a traced ray."""
-    owner = np.asarray(owner)
-    lit = np.asarray(lit)
-    if owner.shape != lit.shape or owner.ndim != 2:
-        raise ValueError(f"owner and lit must be equal 2-D arrays: {owner.shape}, {lit.shape}")
-    po, pl = np.pad(owner, 1, mode="edge"), np.pad(lit, 1, mode="edge")
-    h, w = owner.shape
-    keep = owner >= 0
-    for dy in range(3):
-        for dx in range(3):
-            keep &= po[dy : dy + h, dx : dx + w] == owner
-            keep &= pl[dy : dy + h, dx : dx + w] == lit
-    return keep
-
-
-# The mask the speckle count uses; another definition (e.g. the coherence work's) replaces it
-# here, with the same (owner, lit) -> bool array signature.
-MASK = steady_mask
-
-
-def darker_pixels(test, ref, mask=None, threshold: float = DARKER) -> int:
-    """The number of pixels (among ``mask``'s, all when None) where ``test`` is darker than
-    ``ref`` by more than ``threshold`` in some channel, both sRGB-encoded (what a viewer sees:
-    the issue counts in 1/255 steps of the displayed image)."""
-    t = srgb_encode(np.clip(np.asarray(test, dtype=np.float64), 0.0, None))
-    r = srgb_encode(np.clip(np.asarray(ref, dtype=np.float64), 0.0, None))
-    dark = np.max(r - t, axis=-1) > threshold
-    if mask is not None:
-        dark &= mask
-    return int(np.count_nonzero(dark))
-
-
-def face_owner(face_counts, polygon_ids: np.ndarray) -> np.ndarray:
-    """The mesh (object) each pixel's face belongs to, from the faces per mesh in input order
-    (face ids count across meshes); -1 stays -1."""
-    ends = np.cumsum(np.asarray(face_counts, dtype=np.int64))
-    ids = np.asarray(polygon_ids)
-    owner = np.searchsorted(ends, ids, side="right")
-    return np.where(ids >= 0, owner, -1)
 
 
 # ---------------------------------------------------------------- the dense-mesh targets

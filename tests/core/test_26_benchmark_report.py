@@ -8,23 +8,13 @@ import os
 import subprocess
 import sys
 
-import numpy as np
 import pytest
 
-from raytree_core import load_scene, render
+from raytree_core import load_scene
 from raytree_core.analysis import benchmark
 from raytree_core.analysis import benchmark_report as rep
-from raytree_core.analysis.scenes import camera_json, material_json, quad, scene_json
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-
-
-def srgb_to_linear(s):
-    s = np.asarray(s, dtype=np.float64)
-    return np.where(s <= 0.04045, s / 12.92, ((s + 0.055) / 1.055) ** 2.4)
-
-
-# ---------------------------------------------------------------- verdicts and growth
 
 
 def test_01_a_verdict_line_says_target_value_and_met_or_not():
@@ -56,72 +46,6 @@ def test_04_best_is_the_least_disturbed_run_and_ignores_failures():
 
 
 # ---------------------------------------------------------------- the speckle measure
-
-
-def test_05_steady_mask_keeps_pixels_whose_3x3_sees_one_surface_and_one_set_of_lights():
-    owner = np.zeros((6, 8), dtype=int)
-    owner[:, 5:] = 1  # a silhouette between columns 4 and 5
-    owner[0, 0] = -1  # a background pixel
-    lit = np.full((6, 8), 0b11)
-    lit[4:, :] = 0b01  # a shadow edge between rows 3 and 4
-    m = rep.steady_mask(owner, lit)
-    assert not m[:, 4].any() and not m[:, 5].any()  # next to the silhouette
-    assert not m[3, :].any() and not m[4, :].any()  # next to the shadow edge
-    assert not m[0, 0] and not m[0, 1] and not m[1, 1]  # the background and its neighbours
-    assert m[2, 2] and m[1, 3] and m[5, 2] and m[1, 7] and m[5, 7]  # interior, and borders
-    assert m[2, 6]  # the other surface's inside is steady too
-    assert rep.steady_mask(np.zeros((3, 3), int), np.zeros((3, 3), int)).all()
-
-
-def test_06_steady_mask_refuses_arrays_that_do_not_match():
-    with pytest.raises(ValueError, match="owner and lit"):
-        rep.steady_mask(np.zeros((3, 3)), np.zeros((3, 4)))
-
-
-def test_07_darker_pixels_counts_more_than_16_steps_of_the_displayed_image_and_only_darker():
-    ref_s = np.full((1, 5, 3), 0.8)
-    test_s = ref_s.copy()
-    test_s[0, 0, 1] -= 20 / 255  # darker in one channel by 20 steps: counted
-    test_s[0, 1, :] -= 10 / 255  # darker by 10 steps: not counted
-    test_s[0, 2, :] += 40 / 255  # brighter: not counted
-    test_s[0, 3, 2] -= 17 / 255  # darker by 17 steps: counted
-    ref, test = srgb_to_linear(ref_s), srgb_to_linear(test_s)
-    assert rep.darker_pixels(test, ref) == 2
-    mask = np.array([[True, True, True, False, True]])
-    assert rep.darker_pixels(test, ref, mask) == 1
-    assert rep.darker_pixels(ref, ref) == 0
-
-
-def test_08_face_owner_maps_face_ids_to_their_mesh():
-    ids = np.array([[0, 1, 2], [4, -1, 5]])
-    assert rep.face_owner([2, 3, 1], ids).tolist() == [[0, 0, 1], [1, -1, 2]]
-
-
-def test_09_lit_lights_sets_a_bit_where_a_light_reaches_the_seen_point():
-    floor = quad("floor", [[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], 0)
-    roof = quad("roof", [[-9, -9, 3], [-9, 9, 3], [9, 9, 3], [9, -9, 3]], 0)  # faces down
-    lights = [
-        {"type": "point", "position": [0, 0, 2], "intensity": 1.0},  # above the floor
-        {"type": "point", "position": [0, 0, 4], "intensity": 1.0},  # above the roof
-        {"type": "point", "position": [0, 0, -1], "intensity": 1.0},  # below the floor
-    ]
-    data = scene_json(
-        camera_json([0, -1, 2.5], [0, 0, 0], [0, 0, 1], 40, 12, 9),
-        [material_json("m", [0.5, 0.5, 0.5], 0.2, 0.8, 0.0, 10.0)],
-        [floor, roof],
-        lights,
-        [0, 0, 0],
-        [0.1, 0.1, 0.1],
-        1,
-    )
-    scene = load_scene(data)
-    ids = render(scene, "C").polygon_ids
-    assert (ids == 0).all(), "every pixel sees the floor"
-    lit = benchmark.lit_lights(scene, ids)
-    assert (lit == 0b001).all(), np.unique(lit)  # the roof hides light 1; light 2 is below
-
-
-# ---------------------------------------------------------------- the targets
 
 
 def dense_row(scene, polygons, us, cpu=1.0, peak=100.0, python="py", numpy="1.26.4", alg="C"):
