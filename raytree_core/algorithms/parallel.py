@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import ctypes
 import multiprocessing as mp
+import multiprocessing.spawn  # spawn's interpreter, put back after a start (WorkerPool.start)
 import os
 import queue
 import shutil
@@ -429,6 +430,10 @@ class WorkerPool(TilePool):
             return
         self.started = True
         self.caller_shares = GAIN_SECONDS > 0
+        # spawn's interpreter is a global of multiprocessing: put back afterwards, so that a
+        # worker interpreter chosen here (RAYTREE_PYTHON) never starts anyone else's processes
+        # (a Dask LocalCluster's, say).
+        previous = mp.spawn.get_executable()
         ctx = spawn_context()
         try:
             for w in range(self.workers - 1 if self.caller_shares else self.workers):
@@ -448,6 +453,8 @@ class WorkerPool(TilePool):
         except BaseException:
             self.close()
             raise
+        finally:
+            mp.spawn.set_executable(previous)
 
     def close(self, polite: bool = True) -> None:
         """Stops every worker: told to stop (``polite``), then SIGKILL for any still there
