@@ -276,3 +276,16 @@ def test_13_a_bad_watchdog_limit_is_refused_in_one_line(monkeypatch):
     monkeypatch.setenv("RAYTREE_WORKER_TIMEOUT", "soon")
     with pytest.raises(WorkerError, match="RAYTREE_WORKER_TIMEOUT"):
         render(sample("room_mirror.json", 8, 6), "A", workers=2)
+
+
+def test_14_a_pool_puts_back_multiprocessings_own_interpreter(monkeypatch, on_workers):
+    # spawn's interpreter is one global of multiprocessing: a render that chose its own
+    # (RAYTREE_PYTHON, here a bad one) must not leave it for the next library that spawns
+    # (a Dask LocalCluster's nanny would start /bin/false and hang).
+    import multiprocessing.spawn
+
+    before = multiprocessing.spawn.get_executable()
+    monkeypatch.setenv("RAYTREE_PYTHON", "/bin/false")
+    with pytest.raises(WorkerError):
+        render(sample("room_mirror.json", 16, 12), "A", workers=2)
+    assert multiprocessing.spawn.get_executable() == before
