@@ -391,9 +391,11 @@ print(json.dumps({{"peak_rss_mb": peak_mb(),
 )
 
 
-def _child(python, code):
-    """Runs ``code`` in a fresh ``python``; the JSON of its last line, or {"error": ...}."""
-    out = subprocess.run([python, "-c", code], capture_output=True, text=True)
+def _child(python, code, argv=None):
+    """Runs ``code`` (or the script and arguments ``argv``) in a fresh ``python``; the JSON of
+    its last line, or {"error": ...}."""
+    command = [python, *argv] if argv is not None else [python, "-c", code]
+    out = subprocess.run(command, capture_output=True, text=True)
     if out.returncode != 0:
         return {"error": " ".join(out.stderr.strip().splitlines()[-1:]) or f"exit {out.returncode}"}
     for line in reversed(out.stdout.strip().splitlines()):  # bpy may print after it
@@ -528,27 +530,8 @@ def bench_dask(quick, log=_quiet):
     return out
 
 
-BLENDER_CHILD = """
-import hashlib, json, sys, time
-sys.path.insert(0, {root!r})
-import bpy
-import addon
-from addon import engine
-addon.register()
-bpy.ops.wm.read_factory_settings(use_empty=False)  # Blender's default cube, camera and light
-scene = bpy.context.scene
-scene.render.engine = "RAYTREE"
-scene.render.resolution_x, scene.render.resolution_y = {w}, {h}
-scene.render.resolution_percentage = 100
-scene.raytree.algorithm = "A"
-scene.raytree.workers = {workers}
-t0 = time.perf_counter()
-bpy.ops.render.render()
-s = time.perf_counter() - t0
-r = engine.LAST["result"]
-print(json.dumps({{"seconds": round(s, 3), "worker_processes": r.stats.get("worker_processes"),
-                  "digest": hashlib.sha1(r.image.tobytes()).hexdigest()}}))
-"""
+# The F12 child is a script of its own: the core never imports bpy, not even in a string.
+F12_SCRIPT = os.path.join(ROOT, "scripts", "bench_f12.py")
 
 
 def bench_blender(quick, log=_quiet):
@@ -559,9 +542,7 @@ def bench_blender(quick, log=_quiet):
     runs = {1: [], 2: []}
     for _ in range(1 if quick else 2):
         for k in (1, 2):
-            runs[k].append(
-                _child(sys.executable, BLENDER_CHILD.format(root=ROOT, w=w, h=h, workers=k))
-            )
+            runs[k].append(_child(sys.executable, None, [F12_SCRIPT, str(w), str(h), str(k)]))
     one, two = (report.best(runs[k], "seconds") for k in (1, 2))
     if one is None or two is None:
         return {"error": next(r["error"] for r in runs[1] + runs[2] if "error" in r)}
