@@ -116,7 +116,9 @@ def trace(ctx, rays: Rays, poly: np.ndarray, t: np.ndarray):
             np.add.at(sig, child.parent, _mix(child.signature, child.kind))
             # Only nodes with children take their hash, so that a root's signature is its own
             # tree's, whatever else its batch holds (a tile on a worker, a chunk here).
-            has = np.unique(child.parent)
+            # (a mask, not np.unique: numpy 2's unique hashes, and the order does not matter)
+            has = np.zeros(len(parent.poly), dtype=bool)
+            has[child.parent] = True
             parent.signature[has] = _mix(parent.signature[has], sig[has])
     return levels[0].colour, levels[0].signature
 
