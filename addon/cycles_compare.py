@@ -50,7 +50,7 @@ from .cycles_report import (
     summary_line,
     write_report,
 )
-from .mesh_compare import BackgroundComparison, duration
+from .mesh_compare import BackgroundComparison
 from .mesh_compare import estimate as raytree_estimate
 from .operators import export_for_render
 from .registration import classes_factory
@@ -408,7 +408,7 @@ class RAYTREE_OT_compare_cycles(BackgroundComparison, bpy.types.Operator):
         text = (
             f"{r.resolution_x * pct // 100} x {r.resolution_y * pct // 100} px, "
             f"{len(samples) + 1} Cycles renders and 4 RayTree renders: about "
-            f"{duration(seconds)}|{how}"
+            f"{limits.duration(seconds)}|{how}"
         )
         return self.confirm(context, text, 560)
 

@@ -89,16 +89,6 @@ def estimate(data, sizes, budget=TRIAL_BUDGET_S, renders=None, search=None):
     return seconds, how
 
 
-def duration(seconds):
-    """'45 s', '2 min 20 s', '1 h 5 min': an estimate needs no more digits."""
-    s = round(seconds)
-    if s < 60:
-        return f"{max(s, 1)} s"
-    if s < 3600:
-        return f"{s // 60} min {s % 60} s"
-    return f"{s // 3600} h {s % 3600 // 60} min"
-
-
 def summary_lines(results):
     """One short line per render for the panel: time, error against A, speed-up."""
     lines = []
@@ -214,7 +204,7 @@ class RAYTREE_OT_compare_mesh_sizes(BackgroundComparison, bpy.types.Operator):
         cam = data["camera"]
         text = (
             f"{len(configs(sizes))} renders of {cam['width']} x {cam['height']} px, "
-            f"{len(scene.polygons):,} polygons: about {duration(seconds)}|{how}"
+            f"{len(scene.polygons):,} polygons: about {limits.duration(seconds)}|{how}"
             f"|{limits.comparison_note(scene, search)}"
         )
         return self.confirm(context, text, 460)

@@ -119,3 +119,12 @@ class WorkerError(RuntimeError):
 class ResourceError(RuntimeError):
     """A render that cannot fit: the memory it needs (limits.estimate_memory) is over the limit.
     Raised before anything large is allocated; ``str(error)`` is one line."""
+
+
+def check_per_corner(given, faces: list, place: str, what: str) -> None:
+    """A scene key that holds one ``what`` per face corner, in the faces' order (a mesh's
+    corner_normals, corner_uvs): a list of exactly that many, else SceneError at ``place``."""
+    corners = sum(len(f) for f in faces)
+    if not isinstance(given, list) or len(given) != corners:
+        size = len(given) if isinstance(given, list) else shown(given)
+        raise SceneError(place, f"expected {corners} {what} (one per face corner), got {size}")

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from ..errors import SceneError, shown
+from ..errors import SceneError, check_per_corner, shown
 from ..shading import textures as image_textures
 from ..shading.emission import emission_lights, use_emission_lights
 from ..shading.lights import Light
@@ -398,10 +398,7 @@ def _parse_corner_normals(mesh: dict, faces: list, w: str) -> np.ndarray | None:
         return None
     place = f"{w}.corner_normals"
     given = mesh["corner_normals"]
-    corners = sum(len(f) for f in faces)
-    if not isinstance(given, list) or len(given) != corners:
-        size = len(given) if isinstance(given, list) else shown(given)
-        raise SceneError(place, f"expected {corners} normals (one per face corner), got {size}")
+    check_per_corner(given, faces, place, "normals")
     _check_coordinates([{"vertices": given}], place)
     n = _parse_vertices(given, place)
     length = np.linalg.norm(n, axis=1)

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SceneError, shown
+from ..errors import SceneError, check_per_corner, shown
 from ..geometry.normals import mean_value_coordinates
 
 INTERPOLATIONS = ("Linear", "Closest", "Cubic", "Smart")  # the first is the default
@@ -137,14 +137,9 @@ def _corner_uvs(mesh, faces: list, where: str) -> np.ndarray | None:
         return None
     place = f"{where}.corner_uvs"
     given = mesh["corner_uvs"]
-    corners = sum(len(f) for f in faces)
-    if not isinstance(given, list) or len(given) != corners:
-        size = len(given) if isinstance(given, list) else shown(given)
-        raise SceneError(
-            place, f"expected {corners} [u, v] pairs (one per face corner), got {size}"
-        )
+    check_per_corner(given, faces, place, "[u, v] pairs")
     uv = _numbers(given, place)
-    if uv.shape != (corners, 2):
+    if uv.shape != (len(given), 2):
         raise SceneError(place, "expected a list of [u, v] pairs of numbers")
     _bounded(uv, place, -UV_LIMIT, UV_LIMIT)
     return uv
