@@ -7,8 +7,9 @@ import sys
 import bpy
 
 from . import jobs, viewport
-from .core import core
+from .core import core, parallel
 from .props import label as algorithm_label
+from .props import warm_up_workers
 from .registration import classes_factory
 from .rendering import (
     RenderFailed,
@@ -188,8 +189,18 @@ classes = (RayTreeRenderEngine,)
 _register_classes, _unregister_classes = classes_factory(classes)
 
 
+@bpy.app.handlers.persistent
+def _warm_up_after_load(_dummy=None):
+    """A file whose scene renders on workers: their processes start, in the background, as
+    soon as it is open (props.warm_up_workers)."""
+    scene = getattr(bpy.context, "scene", None)
+    if scene is not None and scene.render.engine == "RAYTREE":
+        warm_up_workers(scene.raytree)
+
+
 def register():
     _register_classes()
+    bpy.app.handlers.load_post.append(_warm_up_after_load)
     for name in COMPAT_PANELS:
         panel = getattr(bpy.types, name, None)
         engines = getattr(panel, "COMPAT_ENGINES", None)
@@ -200,6 +211,9 @@ def register():
 
 def unregister():
     viewport.stop_all()
+    if _warm_up_after_load in bpy.app.handlers.load_post:
+        bpy.app.handlers.load_post.remove(_warm_up_after_load)
+    parallel.stop_standby()  # no idle process outlives the add-on
     while _added_to:
         _added_to.pop().COMPAT_ENGINES.discard("RAYTREE")
     _unregister_classes()

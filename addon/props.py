@@ -13,7 +13,7 @@ from bpy.props import (
     StringProperty,
 )
 
-from .core import limits, table
+from .core import limits, parallel, table
 from .registration import classes_factory, remove_property
 
 # The enum offers every algorithm of the core's table (A and B of the paper, B-adaptive, C and D
@@ -55,6 +55,17 @@ def image_name(algorithm, mesh):
 _BLEND_RELATIVE = (
     {"options": {"PATH_SUPPORTS_BLEND_RELATIVE"}} if bpy.app.version >= (4, 5, 0) else {}
 )
+
+
+def warm_up_workers(settings, _context=None):
+    """Workers set above 1: their processes start now, in the background, and wait as
+    standby workers (parallel.warm_up), so that even the next F12 does not wait for Python
+    and numpy to start in them; a render with workers keeps them for the one after."""
+    if settings.workers > 1:
+        try:
+            parallel.warm_up(settings.workers)
+        except (OSError, parallel.WorkerError) as exc:  # the render will say it again
+            print(f"RayTree: cannot start worker processes: {exc}")
 
 
 def _colour(default, name, description):
@@ -112,7 +123,9 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         soft_max=8,
         max=limits.MAX_WORKERS,  # the one rule of every entry point
         description="Worker processes that grow the ray trees (2 uses both cores of a "
-        "2-core machine); the image is the same for any number",
+        "2-core machine); the image is the same for any number. Above 1, they start when "
+        "set and stay, idle, between renders",
+        update=warm_up_workers,
     )
     area_samples: IntProperty(
         name="Area Samples",

@@ -58,7 +58,9 @@ def run_core(
 
     kwargs = {"progress": on_progress, "cancel": should_cancel}
     if int(workers) > 1:
-        kwargs["workers"] = int(workers)
+        # Kept between renders: the next F12 takes them, started, instead of waiting for
+        # their Python and numpy (parallel.py's standby workers).
+        kwargs["workers"], kwargs["keep_workers"] = int(workers), True
     if needs_mesh(algorithm):
         kwargs["mesh"] = int(mesh)
     if search is not None:

@@ -1,10 +1,13 @@
-"""One F12 of Blender's default cube through the RayTree engine, for scripts/benchmark.py's
+"""F12s of Blender's default cube through the RayTree engine, for scripts/benchmark.py's
 ``--blender`` section (raytree_core never touches bpy: this script does, in its own process).
 
-    python scripts/bench_f12.py WIDTH HEIGHT WORKERS      (a Python with bpy 5.0.1)
+    python scripts/bench_f12.py WIDTH HEIGHT WORKERS [F12S]      (a Python with bpy 5.0.1)
 
-Prints one JSON line: F12's seconds (the image's hand-off to Blender included), the worker
-processes started, and a digest of the image (the same pixels for any number of workers).
+Sets Workers (which starts the worker processes in the background, as in the add-on's panel)
+and presses F12 at once, then F12S - 1 more times (default 3 in all), as an artist would.
+Prints one JSON line: the first F12's seconds, the best of the later ones' (each from F12 to
+the image's hand-off to Blender), the worker processes used, and a digest of the image (the
+same pixels for any number of workers).
 """
 
 import hashlib
@@ -23,10 +26,10 @@ from addon import engine  # noqa: E402
 
 def main():
     args = sys.argv[1:]
-    if len(args) != 3 or not all(a.isdigit() and int(a) > 0 for a in args):
-        print("bench_f12: expected WIDTH HEIGHT WORKERS, three whole numbers", file=sys.stderr)
+    if len(args) not in (3, 4) or not all(a.isdigit() and int(a) > 0 for a in args):
+        print("bench_f12: expected WIDTH HEIGHT WORKERS [F12S], whole numbers", file=sys.stderr)
         sys.exit(2)
-    width, height, workers = (int(a) for a in args)
+    width, height, workers, f12s = (int(a) for a in [*args, "3"][:4])
     addon.register()
     bpy.ops.wm.read_factory_settings(use_empty=False)  # the default cube, camera and light
     scene = bpy.context.scene
@@ -35,15 +38,21 @@ def main():
     scene.render.resolution_percentage = 100
     scene.raytree.algorithm = "A"
     scene.raytree.workers = workers
-    t0 = time.perf_counter()
-    bpy.ops.render.render()
-    seconds = time.perf_counter() - t0
-    result = engine.LAST["result"]
-    digest = hashlib.sha1(result.image.tobytes()).hexdigest()
-    processes = result.stats.get("worker_processes")
-    print(
-        json.dumps({"seconds": round(seconds, 3), "worker_processes": processes, "digest": digest})
-    )
+    seconds, digests = [], set()
+    for _ in range(f12s):
+        t0 = time.perf_counter()
+        bpy.ops.render.render()
+        seconds.append(round(time.perf_counter() - t0, 3))
+        result = engine.LAST["result"]
+        digests.add(hashlib.sha1(result.image.tobytes()).hexdigest())
+    out = {
+        "first_seconds": seconds[0],
+        "seconds": min(seconds[1:] or seconds),
+        "all_seconds": seconds,
+        "worker_processes": result.stats.get("worker_processes"),
+        "digest": digests.pop() if len(digests) == 1 else "differs between F12s",
+    }
+    print(json.dumps(out))
 
 
 if __name__ == "__main__":

@@ -32,19 +32,23 @@ def _next_chunk(first, nodes_per_root) -> int:
     return max(first, min(ROOTS_PER_CHUNK, fit))
 
 
+def pixel_roots(scene, pix, poly):
+    """The primary rays of the pixels ``pix`` (flat indices) and their distances to the
+    polygons ``poly`` they hit (primary.plane_depth): the same numbers in any batch."""
+    cam = scene.camera
+    rows, cols = np.divmod(pix, cam.width)
+    d = cam.directions(rows, cols)
+    return Rays.make(cam.eye, d), plane_depth(scene, d, poly)
+
+
 def trace_pixels(ctx, ids, pix, fraction=(0.0, 1.0)):
     """Colours of the pixels ``pix`` (flat indices) from their primary hits, chunk by chunk
     (or tile by tile on the worker processes of ``ctx.pool``, parallel.py). The hit's distance
     is taken here, from the ray itself (primary.plane_depth)."""
     scene, monitor = ctx.scene, ctx.monitor
-    cam = scene.camera
-    W = cam.width
     flat_ids = ids.ravel()
     if ctx.pool is not None:
-        rows, cols = np.divmod(pix, W)
-        d = cam.directions(rows, cols)
-        poly = flat_ids[pix]
-        return ctx.pool.trace(ctx, cam.eye, d, poly, plane_depth(scene, d, poly), fraction)
+        return ctx.pool.trace_pixels(ctx, pix, flat_ids[pix], fraction)
     colour = np.zeros((len(pix), 3))
     signature = np.zeros(len(pix), dtype=np.uint64)
     first = step = roots_per_chunk(scene)
@@ -55,14 +59,10 @@ def trace_pixels(ctx, ids, pix, fraction=(0.0, 1.0)):
         monitor.check()
         monitor.progress(f0 + (f1 - f0) * s / max(1, len(pix)), "tracing ray trees")
         chunk = pix[s : s + step]
-        rows, cols = np.divmod(chunk, W)
-        d = cam.directions(rows, cols)
         poly = flat_ids[chunk]
-        rays = Rays.make(cam.eye, d)
+        rays, t = pixel_roots(scene, chunk, poly)
         before = rays_of["reflected"] + rays_of["transmitted"]
-        colour[s : s + step], signature[s : s + step] = trace(
-            ctx, rays, poly, plane_depth(scene, d, poly)
-        )
+        colour[s : s + step], signature[s : s + step] = trace(ctx, rays, poly, t)
         children = rays_of["reflected"] + rays_of["transmitted"] - before
         most = max(most, 1 + children / len(chunk))
         s += step

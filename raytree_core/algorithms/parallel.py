@@ -46,6 +46,7 @@ Design:
 
 from __future__ import annotations
 
+import atexit
 import ctypes
 import multiprocessing as mp
 import multiprocessing.spawn  # spawn's interpreter, put back after a start (WorkerPool.start)
@@ -78,6 +79,9 @@ NO_PROGRESS_SECONDS = 60.0  # silence after which a worker is declared stuck (en
 START_SECONDS = 60.0  # the watchdog's limit for a worker never heard from yet
 STOP_SECONDS = 0.5  # a polite stop's wait before SIGKILL
 GAIN_SECONDS = 2.0  # workers start only for a job that would take longer in the caller (0: always)
+# With standby workers waiting (a render with keep=True before), starting costs only the scene's
+# trip through a pipe: worth it for a job of this many seconds.
+STANDBY_GAIN_SECONDS = 0.1
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
@@ -205,11 +209,13 @@ def _quiet_child(parent_pid: int) -> None:
 def run_task(scene, search, kind, args, model=None, monitor=None):
     """One task, in whichever process runs it (a local worker, a Dask worker or the caller):
     ("trace", (origin, direction, poly, t)) gives the colours and signatures of a tile of
-    roots (raytree.trace); ("primary", (k, K, rows)) the visible polygon of the pixels of bands
-    k, k + K, ... (primary.visible_polygons; only the screen lines ``rows`` of a render region,
-    or all for None) as (pixels, polygon). Returns (result, counts,
-    model): the task's ray and culling counts, and the shading model to reuse next time. The
-    caller's own tasks pass its ``monitor``, so that a cancel is heard within them too."""
+    roots (raytree.trace); ("pixels", (pix, poly)) those of the primary rays of pixels;
+    ("primary", (k, K, rows)) the visible polygon of the pixels of bands k, k + K, ...
+    (primary.visible_polygons; only the screen lines ``rows`` of a render region, or all for
+    None) as (pixels, polygon). Returns (result, counts, model): the task's ray and culling
+    counts, and the shading model to reuse next time. The caller's own tasks pass its
+    ``monitor``, so that a cancel is heard within them too."""
+    from .algorithm_a import pixel_roots
     from .context import RenderContext
     from .primary import PAIR_BUDGET, visible_polygons
     from .raytree import trace
@@ -220,6 +226,10 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
     if kind == "trace":
         origin, direction, poly, t = args
         result = trace(ctx, Rays.make(origin, direction), poly, t)
+    elif kind == "pixels":
+        pix, poly = args
+        rays, t = pixel_roots(scene, pix, poly)
+        result = trace(ctx, rays, poly, t)
     else:
         k, K, rows = args
         # Bands of a K-th of primary.PAIR_BUDGET, so that every one of the K shares has some.
@@ -236,44 +246,70 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
 BEAT = (-1, "beat", None)
 
 
+RELEASED = (-1, "released", None)
+SCENE, RELEASE = "scene", "release"  # messages to a worker: (SCENE, scene, search), (RELEASE,)
+
+
 def _heartbeat(send) -> None:
     """Tells the caller every HEARTBEAT_SECONDS that this process runs, however long its tile;
     a stopped process sends nothing (its threads stop with it)."""
     while True:
         time.sleep(HEARTBEAT_SECONDS)
         try:
-            send(BEAT)
+            send(BEAT, beat=True)
         except (OSError, ValueError):  # the caller is gone
             os._exit(0)
 
 
 def _worker(conn, parent_pid: int) -> None:
-    """A worker's life: the scene and search first, then tasks (task_id, kind, args) until
-    told to stop (None) or the pipe closes. It leaves with os._exit: nothing to flush, and
-    no interpreter teardown for the caller to wait for."""
+    """A worker's life: a render's scene and search (SCENE), then its tasks (task_id, kind,
+    args), then RELEASE (the scene dropped: the worker waits, idle and silent, for the next
+    render's scene) or None (or a closed pipe) to leave. It leaves with os._exit: nothing to
+    flush, and no interpreter teardown for the caller to wait for."""
     _quiet_child(parent_pid)
     lock = threading.Lock()
+    holding = threading.Event()  # a render's scene is held: only then the heartbeat beats
 
-    def send(message):
+    def send(message, beat=False):
         with lock:  # the heartbeat's thread sends too
+            if beat and not holding.is_set():  # idle between renders: nobody listens
+                return
             conn.send(message)
 
     threading.Thread(target=_heartbeat, args=(send,), daemon=True).start()
     try:
-        scene, search = conn.recv()
-        send(BEAT)  # ready: the caller hands tasks only to a worker that holds the scene
-        model = None
-        while (task := conn.recv()) is not None:
-            task_id, kind, args = task
-            try:
-                result, counts, model = run_task(scene, search, kind, args, model)
-            except Exception as exc:  # sent back so the caller can name the failure
-                send((task_id, "error", f"{type(exc).__name__}: {exc}"))
+        scene = search = model = None
+        while (message := conn.recv()) is not None:
+            if message[0] == SCENE:
+                (_, scene, search), model = message, None
+                holding.set()
+                send(BEAT)  # ready: the caller hands tasks only to a worker that holds the scene
+            elif message[0] == RELEASE:
+                scene = search = model = None
+                with lock:  # no beat after RELEASED: the next render hears only its own
+                    holding.clear()
+                    conn.send(RELEASED)
+            elif (model := _task(send, scene, search, message, model)) is _FAILED:
                 break
-            send((task_id, "ok", (result, counts)))
     except (EOFError, OSError):  # the caller closed the pipe or died: leave, quietly
         pass
     os._exit(0)
+
+
+_FAILED = object()
+
+
+def _task(send, scene, search, message, model):
+    """Runs one task and sends its result; the shading model to reuse next, or _FAILED after
+    a failure (sent back so that the caller can name it; the worker then leaves)."""
+    task_id, kind, args = message
+    try:
+        result, counts, model = run_task(scene, search, kind, args, model)
+    except Exception as exc:
+        send((task_id, "error", f"{type(exc).__name__}: {exc}"))
+        return _FAILED
+    send((task_id, "ok", (result, counts)))
+    return model
 
 
 def no_progress_seconds() -> float:
@@ -288,6 +324,121 @@ def no_progress_seconds() -> float:
     if not (0 < value < float("inf")):
         raise WorkerError(f"RAYTREE_WORKER_TIMEOUT={env[:40]!r}: not a number of seconds > 0")
     return value
+
+
+# ---------------------------------------------------------------- standby workers
+
+# Idle worker processes kept between renders (WorkerPool(keep=True).park, warm_up): each as
+# (interpreter, process, pipe, sender), holding no scene. They die with this process (daemon
+# processes, PR_SET_PDEATHSIG) and are stopped by stop_standby() or at exit.
+_STANDBY: list = []
+_STANDBY_LOCK = threading.Lock()
+
+
+def _spawn_worker(exe: str):
+    """A new worker process on interpreter ``exe``: (process, pipe, sender). spawn's
+    interpreter is a global of multiprocessing: put back afterwards, so that a worker
+    interpreter chosen here (RAYTREE_PYTHON) never starts anyone else's processes (a Dask
+    LocalCluster's, say)."""
+    previous = mp.spawn.get_executable()
+    ctx = mp.get_context("spawn")
+    ctx.set_executable(exe)
+    try:
+        parent, child = ctx.Pipe()
+        process = ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
+        sender = _Sender(parent)
+        try:
+            start_without_main(process)
+        except BaseException:
+            sender.stop()
+            parent.close()
+            raise
+        finally:
+            child.close()
+    finally:
+        mp.spawn.set_executable(previous)
+    return process, parent, sender
+
+
+def _released(process, conn, sender) -> bool:
+    """Waits up to STOP_SECONDS for a worker's RELEASED (the beats before it are dropped)."""
+    deadline = time.monotonic() + STOP_SECONDS
+    try:
+        while sender.failed is None and conn.poll(max(0.0, deadline - time.monotonic())):
+            if conn.recv() == RELEASED:
+                return process.is_alive()
+    except (EOFError, OSError):
+        pass
+    return False
+
+
+def _take_standby(exe: str, n: int) -> list:
+    """Up to ``n`` standby workers of interpreter ``exe`` that still run; any found dead is
+    put away."""
+    taken, dead = [], []
+    with _STANDBY_LOCK:
+        for entry in list(_STANDBY):
+            if entry[0] != exe or len(taken) == n:
+                continue
+            _STANDBY.remove(entry)
+            (taken if entry[1].is_alive() and entry[3].failed is None else dead).append(entry[1:])
+    for process, conn, sender in dead:
+        process.join(timeout=1)
+        sender.stop()
+        conn.close()
+    return taken
+
+
+def standby_workers(exe: str | None = None) -> int:
+    """How many standby workers wait (of interpreter ``exe``; None: any)."""
+    with _STANDBY_LOCK:
+        return sum(1 for entry in _STANDBY if exe is None or entry[0] == exe)
+
+
+def warm_up(workers: int) -> int:
+    """Starts, in the background, the standby processes a render on ``workers`` will take
+    (the caller and ``workers - 1`` processes), so that even its first render does not wait
+    for Python and numpy to start in them (the add-on calls it when Workers is set above 1).
+    Returns how many then wait."""
+    exe = python_executable()
+    need = int(workers) - 1 - standby_workers(exe)
+    fresh = [_spawn_worker(exe) for _ in range(max(0, need))]
+    with _STANDBY_LOCK:
+        _STANDBY.extend((exe, *entry) for entry in fresh)
+    return standby_workers(exe)
+
+
+def stop_standby() -> None:
+    """Stops every standby worker (told to leave, then SIGKILL for any still there)."""
+    with _STANDBY_LOCK:
+        entries = [entry[1:] for entry in _STANDBY]
+        _STANDBY.clear()
+    if entries:
+        _stop(*(list(x) for x in zip(*entries, strict=True)))
+
+
+def _stop(procs, conns, senders, polite: bool = True) -> None:
+    """Stops worker processes: told to stop (``polite``), then SIGKILL for any still there
+    (SIGTERM stays pending on a stopped process; SIGKILL does not)."""
+    if polite:
+        for sender in senders:
+            sender.put(None)
+    started = [p for p in procs if p.pid is not None]
+    deadline = time.monotonic() + (STOP_SECONDS if polite else 0.0)
+    for p in started:
+        p.join(timeout=max(0.0, deadline - time.monotonic()))
+    for p in started:
+        if p.is_alive():
+            p.kill()
+    for p in started:
+        p.join(timeout=5)
+    for sender in senders:
+        sender.stop()
+    for conn in conns:
+        conn.close()
+
+
+atexit.register(stop_standby)
 
 
 class TilePool:
@@ -319,24 +470,34 @@ class TilePool:
         """Colours and signatures of roots (as raytree.trace), grown tile by tile; the tasks'
         counts are added to ``ctx.stats``. A root's tree is the same in any tile (its
         signature too), so any cut gives the single-process numbers."""
-        n = len(poly)
+        origin = np.asarray(origin, dtype=np.float64)
+        one_origin = origin.shape == (3,)  # (the eye: sent once per tile, not once per root)
+
+        def task(s, e):
+            o = origin if one_origin else origin[s:e]
+            return ("trace", (o, direction[s:e], poly[s:e], t[s:e]))
+
+        return self._trees(ctx, len(poly), task, fraction)
+
+    def trace_pixels(self, ctx, pix, poly, fraction=(0.0, 1.0)):
+        """As ``trace`` for the primary rays of pixels ``pix`` (flat indices) that hit the
+        polygons ``poly``: a task carries only those two, and its process makes the rays
+        (algorithm_a.pixel_roots), so that this work is shared too and no direction goes
+        through a pipe."""
+        return self._trees(ctx, len(poly), lambda s, e: ("pixels", (pix[s:e], poly[s:e])), fraction)
+
+    def _trees(self, ctx, n, task, fraction):
         colour = np.zeros((n, 3))
         signature = np.zeros(n, dtype=np.uint64)
         if n == 0:
             return colour, signature
-        origin = np.asarray(origin, dtype=np.float64)
-        one_origin = origin.shape == (3,)  # (the eye: sent once per tile, not once per root)
         tiles = _cut(n, self.tile_size(n), self.workers)
-        tasks = [
-            ("trace", (origin if one_origin else origin[s:e], direction[s:e], poly[s:e], t[s:e]))
-            for s, e in tiles
-        ]
 
         def store(k, result):
             s, e = tiles[k]
             colour[s:e], signature[s:e] = result
 
-        self._run(tasks, store, ctx, fraction, "ray trees")
+        self._run([task(s, e) for s, e in tiles], store, ctx, fraction, "ray trees")
         return colour, signature
 
     def primary(self, ctx, rows=None):
@@ -404,18 +565,20 @@ class WorkerPool(TilePool):
     """``workers`` that grow the ray trees of tiles of roots (and the bands of primary
     visibility): the caller and ``workers - 1`` local processes (all ``workers`` of them as
     processes when GAIN_SECONDS is 0: every task on a process). They start only when a job
-    turns out to be worth it (``_run``).
+    turns out to be worth it (``_run``). With ``keep``, a render that ends well leaves its
+    processes idle for the next one (``park``: standby workers); any other end stops them.
 
     An executor (concurrent.futures) would do the handing out; this pool is kept for what an
     executor cannot do: stop a running task within a poll (on a cancel, the processes are
-    killed), name the worker that died and how, and notice a worker that makes no progress
-    (the heartbeat watchdog)."""
+    killed), name the worker that died and how, notice a worker that makes no progress (the
+    heartbeat watchdog), and keep idle processes that hold no scene between renders."""
 
-    def __init__(self, scene, search, workers: int):
+    def __init__(self, scene, search, workers: int, keep: bool = False):
         if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
             raise ValueError(f"workers must be a whole number >= 1, got {workers!r}")
         self.scene, self.search = scene, search
         self.workers = int(workers)
+        self.keep = bool(keep)
         self.timeout = no_progress_seconds()
         self.procs, self.conns = [], []
         self.ready: set[int] = set()  # workers heard from at least once
@@ -423,28 +586,37 @@ class WorkerPool(TilePool):
         self.started = False
         self.caller_shares = True  # the caller takes tasks once the processes run, too
 
+    def __exit__(self, exc_type, *exc):
+        if exc_type is None and self.keep:
+            self.park()
+        else:
+            self.close()
+
+    def _processes(self) -> int:
+        return self.workers - 1 if GAIN_SECONDS > 0 else self.workers
+
+    def gain_seconds(self) -> float:
+        """The start rule's threshold: GAIN_SECONDS for processes still to be started, the
+        much smaller STANDBY_GAIN_SECONDS when standby workers wait (only the scene to send)."""
+        waiting = standby_workers(python_executable())
+        standby = waiting >= self._processes()
+        return min(GAIN_SECONDS, STANDBY_GAIN_SECONDS) if standby else GAIN_SECONDS
+
     def start(self) -> None:
-        """Starts the processes (once); each gets the scene and the search through its pipe,
-        so that the caller can go on working while they import numpy."""
+        """Starts the processes (once), standby ones first; each gets the scene and the search
+        through its pipe, so that the caller can go on working while they import numpy."""
         if self.started:
             return
         self.started = True
         self.caller_shares = GAIN_SECONDS > 0
-        # spawn's interpreter is a global of multiprocessing: put back afterwards, so that a
-        # worker interpreter chosen here (RAYTREE_PYTHON) never starts anyone else's processes
-        # (a Dask LocalCluster's, say).
-        previous = mp.spawn.get_executable()
-        ctx = spawn_context()
         try:
-            for w in range(self.workers - 1 if self.caller_shares else self.workers):
-                parent, child = ctx.Pipe()
-                p = ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
-                self.procs.append(p)
-                self.conns.append(parent)
-                self.senders.append(_Sender(parent))
-                start_without_main(p)
-                child.close()
-                self.senders[w].put((self.scene, self.search))
+            exe = python_executable()
+            for process, conn, sender in _take_standby(exe, self._processes()):
+                self._adopt(process, conn, sender)
+            while len(self.procs) < self._processes():
+                self._adopt(*_spawn_worker(exe))
+            for sender in self.senders:
+                sender.put((SCENE, self.scene, self.search))
         except OSError as exc:  # e.g. the interpreter exited at once: the pipe broke
             self.close()
             raise WorkerError(
@@ -453,28 +625,32 @@ class WorkerPool(TilePool):
         except BaseException:
             self.close()
             raise
-        finally:
-            mp.spawn.set_executable(previous)
+
+    def _adopt(self, process, conn, sender) -> None:
+        self.procs.append(process)
+        self.conns.append(conn)
+        self.senders.append(sender)
+
+    def park(self) -> None:
+        """After a render that ended well: each process drops the scene (RELEASE) and waits,
+        idle, as a standby worker for the next render (of any scene, with the same
+        interpreter); one that does not say RELEASED within STOP_SECONDS is stopped."""
+        exe = python_executable()
+        kept, stop = [], []
+        for sender in self.senders:
+            sender.put((RELEASE,))
+        for entry in zip(self.procs, self.conns, self.senders, strict=True):
+            (kept if _released(*entry) else stop).append(entry)
+        if stop:
+            _stop(*(list(x) for x in zip(*stop, strict=True)), polite=False)
+        self.procs, self.conns, self.senders = [], [], []
+        self.ready = set()
+        with _STANDBY_LOCK:
+            _STANDBY.extend((exe, *entry) for entry in kept)
 
     def close(self, polite: bool = True) -> None:
-        """Stops every worker: told to stop (``polite``), then SIGKILL for any still there
-        (SIGTERM stays pending on a stopped process; SIGKILL does not); none is left."""
-        if polite:
-            for sender in self.senders:
-                sender.put(None)
-        started = [p for p in self.procs if p.pid is not None]
-        deadline = time.monotonic() + (STOP_SECONDS if polite else 0.0)
-        for p in started:
-            p.join(timeout=max(0.0, deadline - time.monotonic()))
-        for p in started:
-            if p.is_alive():
-                p.kill()
-        for p in started:
-            p.join(timeout=5)
-        for sender in self.senders:
-            sender.stop()
-        for conn in self.conns:
-            conn.close()
+        """Stops every worker of the pool; none is left (``_stop``)."""
+        _stop(self.procs, self.conns, self.senders, polite)
         self.procs, self.conns, self.senders = [], [], []
         self.ready = set()
 
@@ -516,7 +692,9 @@ class WorkerPool(TilePool):
         if not self.started:
             spent, done = run.local_seconds, run.done
             left = len(run.pending) + run.after * len(run.tasks)
-            return done == 0 or spent / done * left < GAIN_SECONDS
+            if run.gain is None:  # (asked once per job: standby workers do not come and go)
+                run.gain = self.gain_seconds()
+            return done == 0 or spent / done * left < run.gain
         return self.caller_shares or len(self.ready) < len(self.procs)
 
     def _hand_out(self, run) -> None:
@@ -593,6 +771,7 @@ class _Run:
         self.silent = [0.0] * pool.workers
         self.done = 0
         self.local_seconds = 0.0
+        self.gain: float | None = None  # the start rule's threshold (WorkerPool.gain_seconds)
         self.last = time.monotonic()
 
     def local(self, k: int) -> None:

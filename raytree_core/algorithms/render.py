@@ -40,6 +40,7 @@ def render(
     region=None,
     scheduler: str | None = None,
     search: str | None = None,
+    keep_workers: bool = False,
     **options,
 ):
     """Renders a Scene (or anything load_scene takes) with Algorithm A, B, B-adaptive, C or D.
@@ -59,6 +60,8 @@ def render(
     (cluster.py). ``search`` ("brute force" or "octree"; None: the algorithm's own, table.py)
     runs the algorithm's image coherence over that search: A over the octree is C, B is D
     (the same image, counts and bits), B-adaptive over the octree has no name of its own.
+    ``keep_workers`` leaves the worker processes of a render that ends well idle for the next
+    render (standby workers, parallel.py), which then does not wait for their start.
     """
     if not isinstance(scene, Scene):
         scene = load_scene(scene)
@@ -80,16 +83,16 @@ def render(
         stats.extra["octree"] = search.info()
     stats.extra["workers"] = int(workers)
     ctx = RenderContext(scene, search, stats, Monitor(progress, cancel), region=region)
-    image, ids = _run(ctx, spec, mesh, workers, scheduler, options)
+    image, ids = _run(ctx, spec, mesh, (workers, keep_workers), scheduler, options)
     _blank_outside_region(ctx, image, ids)
     ctx.monitor.progress(1.0, "done")
     return _result(ctx, image, ids)
 
 
 def _run(ctx, spec, mesh, workers, scheduler, options):
-    """The image and polygon ids of the algorithm's base, on worker processes or a Dask
-    cluster if asked."""
-    if workers == 1 and scheduler is None:
+    """The image and polygon ids of the algorithm's base, on worker processes (``workers``:
+    how many, and whether to keep them) or a Dask cluster if asked."""
+    if workers[0] == 1 and scheduler is None:
         return BASES[spec.base](ctx, spec, mesh, options)
     with _open_pool(ctx.scene, ctx.search, workers, scheduler) as pool:
         ctx.pool = pool
@@ -98,15 +101,17 @@ def _run(ctx, spec, mesh, workers, scheduler, options):
 
 def _open_pool(scene, search, workers, scheduler):
     """The pool a render runs on: a Dask cluster when ``scheduler`` names one (cluster.py,
-    which imports Dask), else ``workers`` local processes (parallel.py). Both are imported
-    only when asked for: a render on one process starts no pool."""
+    which imports Dask), else local processes (parallel.py; ``workers``: how many, and
+    whether they stay as standby workers). Both are imported only when asked for: a render on
+    one process starts no pool."""
     if scheduler is not None:
         from .cluster import DaskPool
 
         return DaskPool(scene, search, scheduler)
     from .parallel import WorkerPool
 
-    return WorkerPool(scene, search, workers)
+    count, keep = workers
+    return WorkerPool(scene, search, count, keep=keep)
 
 
 def _result(ctx, image, ids) -> RenderResult:

@@ -489,8 +489,18 @@ def check_f12_with_two_worker_processes_equals_one(tmp):
     scene = bpy.context.scene
     scene.raytree.algorithm = "B"
     one = _read_f12_pixels(tmp, "one.exr")
-    scene.raytree.workers = 2
-    two = _read_f12_pixels(tmp, "two.exr")
+    from addon.core import parallel
+
+    try:
+        # Setting Workers starts the process at once, in the background (a standby worker),
+        # and F12 takes it and keeps it for the next F12.
+        scene.raytree.workers = 2
+        assert parallel.standby_workers() == 1
+        two = _read_f12_pixels(tmp, "two.exr")
+        assert parallel.standby_workers() == 1
+    finally:
+        scene.raytree.workers = 1
+        parallel.stop_standby()
     assert engine.LAST["result"].stats["workers"] == 2, engine.LAST["result"].stats.get("workers")
     assert np.array_equal(one, two), float(np.abs(one - two).max())
     assert one[..., :3].max() > 0.2, "a real picture"

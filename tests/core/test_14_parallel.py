@@ -289,3 +289,83 @@ def test_14_a_pool_puts_back_multiprocessings_own_interpreter(monkeypatch, on_wo
     with pytest.raises(WorkerError):
         render(sample("room_mirror.json", 16, 12), "A", workers=2)
     assert multiprocessing.spawn.get_executable() == before
+
+
+def _standby_pids():
+    return sorted(entry[1].pid for entry in parallel._STANDBY)
+
+
+def test_15_kept_workers_wait_idle_and_the_next_render_takes_them(on_workers):
+    # keep_workers: a render that ends well leaves its processes as standby workers, holding
+    # no scene; the next render (another scene, even) takes those very processes, and its
+    # pixels are still the single-process ones.
+    try:
+        first = render(sample("room_mirror.json", 40, 30), "A", workers=2, keep_workers=True)
+        pids = _standby_pids()
+        assert first.stats["worker_processes"] == 2 and len(pids) == 2
+        assert sorted(p.pid for p in mp.active_children()) == pids
+        spec = sample("instances.json")
+        one = render(spec, "C", octree_min_polygons=0)
+        two = render(spec, "C", workers=2, octree_min_polygons=0, keep_workers=True)
+        assert two.stats["worker_processes"] == 2
+        assert _standby_pids() == pids  # the same processes, not new ones
+        np.testing.assert_array_equal(two.image, one.image)
+        assert two.stats["rays"] == one.stats["rays"]
+    finally:
+        parallel.stop_standby()
+    assert parallel.standby_workers() == 0
+    assert mp.active_children() == []
+
+
+def test_16_a_standby_worker_that_died_is_replaced(on_workers):
+    spec = sample("room_mirror.json", 40, 30)
+    one = render(spec, "A")
+    try:
+        render(spec, "A", workers=2, keep_workers=True)
+        dead, alive = _standby_pids()
+        os.kill(dead, signal.SIGKILL)
+        deadline = time.monotonic() + 10
+        while any(p.pid == dead for p in mp.active_children()) and time.monotonic() < deadline:
+            time.sleep(0.05)  # (active_children reaps it)
+        two = render(spec, "A", workers=2, keep_workers=True)
+        np.testing.assert_array_equal(two.image, one.image)
+        pids = _standby_pids()
+        assert alive in pids and dead not in pids and len(pids) == 2
+    finally:
+        parallel.stop_standby()
+    assert mp.active_children() == []
+
+
+def test_17_a_cancelled_render_keeps_no_worker(on_workers):
+    spec = sample("room_mirror.json", 64, 48)
+    phases = []
+    with pytest.raises(RenderCancelled):
+        render(
+            spec,
+            "A",
+            workers=2,
+            keep_workers=True,
+            progress=lambda fraction, phase: phases.append(phase),
+            cancel=lambda: "ray trees" in phases,
+        )
+    assert parallel.standby_workers() == 0
+    assert mp.active_children() == []
+
+
+def test_18_warm_up_starts_the_processes_a_render_will_take(monkeypatch):
+    # With the caller as one of the workers, a render on 3 takes 2 processes: warm_up(3)
+    # starts those (none for 1) and the render takes them, already started.
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", 1e-9)  # (the caller shares the work)
+    try:
+        assert parallel.warm_up(1) == 0 and mp.active_children() == []
+        assert parallel.warm_up(3) == 2
+        assert parallel.warm_up(3) == 2  # no more than a render takes
+        pids = _standby_pids()
+        spec = sample("room_mirror.json", 40, 30)
+        one = render(spec, "A")
+        three = render(spec, "A", workers=3, keep_workers=True)
+        np.testing.assert_array_equal(three.image, one.image)
+        assert three.stats["worker_processes"] == 2 and _standby_pids() == pids
+    finally:
+        parallel.stop_standby()
+    assert mp.active_children() == []
