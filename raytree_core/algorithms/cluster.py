@@ -90,12 +90,16 @@ class DaskPool(TilePool):
                 )
             except TimeoutError:
                 continue
+            finished = list(finished)
             for future in finished:
                 remaining.discard(future)
                 if future.status != "finished":
                     exc = future.exception()
                     raise WorkerError(f"a Dask task failed: {type(exc).__name__}: {exc}")
-                result, counts = future.result()
+            # One gather for all the tasks that finished: one round trip, not one per task.
+            for future, (result, counts) in zip(
+                finished, self.client.gather(finished), strict=True
+            ):
                 store(index[future], result)
                 _merge(ctx.stats, counts)
                 done += 1

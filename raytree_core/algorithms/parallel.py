@@ -82,6 +82,9 @@ GAIN_SECONDS = 2.0  # workers start only for a job that would take longer in the
 # With standby workers waiting (a render with keep=True before), starting costs only the scene's
 # trip through a pipe: worth it for a job of this many seconds.
 STANDBY_GAIN_SECONDS = 0.1
+# A job at least this big starts its worker processes at the render's start (start_early).
+EARLY_PIXELS = 1 << 18
+EARLY_POLYGONS = 1 << 14
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
 
 
@@ -408,11 +411,31 @@ def warm_up(workers: int) -> int:
     return standby_workers(exe)
 
 
-def stop_standby() -> None:
-    """Stops every standby worker (told to leave, then SIGKILL for any still there)."""
+def start_early(scene, workers: int) -> set[int]:
+    """At a render's start, before its octree is built: for a job this big (EARLY_PIXELS
+    pixels or EARLY_POLYGONS polygons: seconds of work), the worker processes start now, as
+    standby workers, so that Python and numpy load in them while the caller builds the
+    octree and finds the first visible polygons. The pids of the processes started."""
+    cam = scene.camera
+    big = cam.width * cam.height >= EARLY_PIXELS or len(scene.polygons) >= EARLY_POLYGONS
+    if workers < 2 or not big:
+        return set()
+    before = _standby_pids()
+    warm_up(workers)
+    return _standby_pids() - before
+
+
+def _standby_pids() -> set[int]:
     with _STANDBY_LOCK:
-        entries = [entry[1:] for entry in _STANDBY]
-        _STANDBY.clear()
+        return {entry[1].pid for entry in _STANDBY}
+
+
+def stop_standby(pids=None) -> None:
+    """Stops the standby workers (those of ``pids`` only, if given): told to leave, then
+    SIGKILL for any still there."""
+    with _STANDBY_LOCK:
+        entries = [e[1:] for e in _STANDBY if pids is None or e[1].pid in pids]
+        _STANDBY[:] = [e for e in _STANDBY if not (pids is None or e[1].pid in pids)]
     if entries:
         _stop(*(list(x) for x in zip(*entries, strict=True)))
 

@@ -76,6 +76,21 @@ def render(
     region = _check_region(scene, region)
     octree = spec.search == "octree" and len(scene.polygons) >= octree_min_polygons
     check_memory(scene, workers, octree, memory_limit)
+    kw = dict(progress=progress, cancel=cancel, octree_min_polygons=octree_min_polygons)
+    kw.update(region=region, scheduler=scheduler)
+    early = _start_early(scene, workers, scheduler)
+    try:
+        return _render(scene, algorithm, spec, (mesh, workers, keep_workers), options, **kw)
+    finally:
+        if early and not keep_workers:  # started here, and not taken by the render: stopped
+            _stop_standby(early)
+
+
+def _render(
+    scene, algorithm, spec, how, options, progress, cancel, octree_min_polygons, region, scheduler
+):
+    """render() once the arguments are checked; ``how``: (mesh, workers, keep_workers)."""
+    mesh, workers, keep_workers = how
     stats = RenderStats(scene, algorithm)
     search = SEARCHES[spec.search](scene.polygons, octree_min_polygons)
     stats.extra["search"] = search.name
@@ -97,6 +112,21 @@ def _run(ctx, spec, mesh, workers, scheduler, options):
     with _open_pool(ctx.scene, ctx.search, workers, scheduler) as pool:
         ctx.pool = pool
         return BASES[spec.base](ctx, spec, mesh, options)
+
+
+def _start_early(scene, workers, scheduler) -> set:
+    """parallel.start_early for a render on local workers (parallel is imported only then)."""
+    if workers == 1 or scheduler is not None:
+        return set()
+    from .parallel import start_early
+
+    return start_early(scene, workers)
+
+
+def _stop_standby(pids) -> None:
+    from .parallel import stop_standby
+
+    stop_standby(pids)
 
 
 def _open_pool(scene, search, workers, scheduler):

@@ -50,6 +50,7 @@ import numpy as np
 from ..accel.brute_force import BruteForce
 from ..accel.culling import CullingCounters
 from ..accel.octree import MIN_POLYGONS, Octree
+from ..algorithms import parallel
 from ..algorithms.render import render
 from ..geometry.rays import Rays
 from ..geometry.scene import load_scene
@@ -473,41 +474,50 @@ def _same(a, b) -> bool:
     return bool(np.array_equal(a.image, b.image) and np.array_equal(a.polygon_ids, b.polygon_ids))
 
 
-def compare_two(first, second, repeats):
-    """Runs ``first()`` and ``second()`` alternately ``repeats`` times; each returns (seconds,
-    result). The best seconds of each and their first results."""
-    times, results = ([], []), [None, None]
+def compare_runs(fns, repeats):
+    """Runs the ``fns`` (each returns (seconds, result)) in turn, ``repeats`` rounds; the
+    best seconds of each and their first results."""
+    times, results = [[] for _ in fns], [None] * len(fns)
     for _ in range(repeats):
-        for k, fn in enumerate((first, second)):
+        for k, fn in enumerate(fns):
             s, r = fn()
             times[k].append(s)
             results[k] = results[k] or r
-    return min(times[0]), min(times[1]), results
+    return [min(t) for t in times], results
 
 
-def _race(quick, first: dict, second: dict):
-    """C on the 70k scan with the render options ``first`` and ``second``, alternately, the
-    best wall time of each (two processes share the work: processor time would not show it);
-    (common entries of the section's result, first seconds, second seconds, first's stats)."""
+def _race(quick, *variants: dict):
+    """C on the 70k scan with each of the render options ``variants``, in turn, the best wall
+    time of each (two processes share the work: processor time would not show it); (common
+    entries of the section's result, the seconds of each, the last variant's stats)."""
     w, h = _size(quick)
     scene, _ = scan_scene(70000, w, h)
-    one, two, (r1, r2) = compare_two(
-        lambda: _wall(scene, "C", **first),
-        lambda: _wall(scene, "C", **second),
-        1 if quick else 2,
-    )
-    common = {"scene": f"70k scan, C, {w}x{h}", "same_pixels": _same(r1, r2)}
-    common["same_rays"] = r1.stats["rays"] == r2.stats["rays"]
-    return common, one, two, r2.stats
+    fns = [functools.partial(_wall, scene, "C", **options) for options in variants]
+    seconds, results = compare_runs(fns, 1 if quick else 2)
+    common = {"scene": f"70k scan, C, {w}x{h}"}
+    common["same_pixels"] = all(_same(results[0], r) for r in results[1:])
+    common["same_rays"] = all(results[0].stats["rays"] == r.stats["rays"] for r in results[1:])
+    return common, seconds, results[-1].stats
 
 
 def bench_workers(quick, log=_quiet):
-    """C on the 70k scan with 1 and 2 workers."""
-    out, one, two, stats = _race(quick, {"workers": 1}, {"workers": 2})
+    """C on the 70k scan with 1 worker, 2 workers as ``--workers 2`` has them (processes
+    started by the render, stopped at its end), and 2 kept as standby workers between renders
+    (keep_workers: the add-on's way; one render before, untimed, starts them)."""
+    w, h = _size(quick)
+    _wall(scan_scene(70000, w, h)[0], "C", workers=2, keep_workers=True)
+    try:
+        out, (one, two, kept), stats = _race(
+            quick, {"workers": 1}, {"workers": 2}, {"workers": 2, "keep_workers": True}
+        )
+    finally:
+        parallel.stop_standby()
     out.update(
         one_worker_seconds=round(one, 3),
         two_workers_seconds=round(two, 3),
         speedup=round(one / two, 3),
+        standby_seconds=round(kept, 3),
+        standby_speedup=round(one / kept, 3),
         worker_processes=stats.get("worker_processes"),
     )
     log(f"workers: {out}")
@@ -516,18 +526,27 @@ def bench_workers(quick, log=_quiet):
 
 def bench_dask(quick, log=_quiet):
     """A 2-worker Dask LocalCluster (started first: a cluster's workers are already running)
-    against 2 local workers on the workers section's render."""
+    against 2 local workers on the workers section's render, as ``--workers 2`` has them.
+    The cluster's workers run without Dask's statistical profiler (docs/performance.md says
+    how to start a cluster so)."""
     try:
+        import dask
         from dask.distributed import LocalCluster
     except ImportError:
         return {"error": "dask.distributed is not installed (pip install -e '.[cluster]')"}
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
-        address = cluster.scheduler_address
-        out, local, dask, _ = _race(quick, {"workers": 2}, {"scheduler": address})
-    out.update(local_seconds=round(local, 3), dask_seconds=round(dask, 3))
-    out["ratio"] = round(dask / local, 3)
+    with dask.config.set(DASK_CONFIG):
+        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
+            address = cluster.scheduler_address
+            out, (local, dask_s), _ = _race(quick, {"workers": 2}, {"scheduler": address})
+    out.update(local_seconds=round(local, 3), dask_seconds=round(dask_s, 3))
+    out["ratio"] = round(dask_s / local, 3)
     log(f"dask: {out}")
     return out
+
+
+# Dask's statistical profiler samples every thread's stack every 10 ms (the GIL taken each
+# time): a render's tasks are numpy work whose profile nobody reads.
+DASK_CONFIG = {"distributed.worker.profile.enabled": False}
 
 
 # The F12 child is a script of its own: the core never imports bpy, not even in a string.
@@ -536,26 +555,35 @@ F12_SCRIPT = os.path.join(ROOT, "scripts", "bench_f12.py")
 
 def bench_blender(quick, log=_quiet):
     """F12 (bpy.ops.render.render through the RayTree engine, bpy 5 in-process) at 1920x1080
-    on the default cube, 1 and 2 workers, each in a fresh process, alternately; the best of
-    each. Timed from F12 to its end, the image's handoff to Blender included."""
+    on the default cube, with 1 and 2 workers, each in a fresh Blender (bpy) process,
+    alternately: Workers set, then F12 at once and F12_PRESSES - 1 more times, as an artist
+    would (the first F12 of a session, then the later ones, whose worker waits as a standby
+    worker). The best of each; timed from F12 to its end, the image's handoff included."""
     w, h = (960, 540) if quick else (1920, 1080)
     runs = {1: [], 2: []}
+    argv = [F12_SCRIPT, str(w), str(h)]
     for _ in range(1 if quick else 2):
         for k in (1, 2):
-            runs[k].append(_child(sys.executable, None, [F12_SCRIPT, str(w), str(h), str(k)]))
+            runs[k].append(_child(sys.executable, None, [*argv, str(k), str(F12_PRESSES)]))
     one, two = (report.best(runs[k], "seconds") for k in (1, 2))
     if one is None or two is None:
         return {"error": next(r["error"] for r in runs[1] + runs[2] if "error" in r)}
+    first = [min(r["first_seconds"] for r in runs[k]) for k in (1, 2)]
     out = {
         "scene": f"default cube, A, F12 at {w}x{h}",
         "one_worker_seconds": one["seconds"],
         "two_workers_seconds": two["seconds"],
         "speedup": round(one["seconds"] / two["seconds"], 3),
+        "first_f12_seconds": first,
+        "first_f12_speedup": round(first[0] / first[1], 3),
         "same_pixels": one["digest"] == two["digest"],
         "worker_processes": two["worker_processes"],
     }
     log(f"blender: {out}")
     return out
+
+
+F12_PRESSES = 4  # per Blender process: the first F12 of a session, and three more
 
 
 # ---------------------------------------------------------------- image coherence

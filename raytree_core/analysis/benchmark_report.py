@@ -122,18 +122,28 @@ def _speedup_target(name, w, limit=1.7) -> dict:
     same = w.get("same_pixels")
     measured = (
         f"{w['one_worker_seconds']} s -> {w['two_workers_seconds']} s = {w['speedup']}x, "
-        f"same pixels: {same}"
+        f"same pixels: {same}{_speedup_extra(w)}"
     )
     return verdict(name, measured, bool(w["speedup"] >= limit and same))
+
+
+def _speedup_extra(w) -> str:
+    """The figures beside the judged one: kept (standby) workers, the first F12."""
+    if "standby_seconds" in w:
+        return f"; kept as standby workers: {w['standby_seconds']} s = {w['standby_speedup']}x"
+    if "first_f12_seconds" in w:
+        a, b = w["first_f12_seconds"]
+        return f"; the first F12 of a session: {a} s -> {b} s = {w['first_f12_speedup']}x"
+    return ""
 
 
 def worker_targets(res) -> list[dict]:
     w = res.get("workers")
     scene = w["scene"] if w and "scene" in w else "70k scan, C, 640x480"
-    out = [_speedup_target(f"2 workers vs 1, {scene}, >= 1.7x", w)]
+    out = [_speedup_target(f"2 workers vs 1 (--workers 2), {scene}, >= 1.7x", w)]
     f12 = res.get("blender")
     scene = f12["scene"] if f12 and "scene" in f12 else "F12 at 1920x1080 (bpy, --blender)"
-    out.append(_speedup_target(f"2 workers vs 1, {scene}, >= 1.7x", f12))
+    out.append(_speedup_target(f"2 workers vs 1, {scene}, later F12s, >= 1.7x", f12))
     d = res.get("dask")
     name = "2-worker Dask LocalCluster vs 2 local workers, within 20%"
     if not d:
@@ -410,8 +420,8 @@ def _workers_lines(res) -> list[str]:
             continue
         lines.append(
             f"- {label}, {w['scene']}: 1 worker {w['one_worker_seconds']} s, 2 workers "
-            f"{w['two_workers_seconds']} s: {w['speedup']}x (same pixels: {w['same_pixels']}; "
-            f"worker processes started: {w.get('worker_processes', '-')})."
+            f"{w['two_workers_seconds']} s: {w['speedup']}x{_speedup_extra(w)} (same pixels: "
+            f"{w['same_pixels']}; worker processes: {w.get('worker_processes', '-')})."
         )
     d = res.get("dask")
     if d and "error" not in d:

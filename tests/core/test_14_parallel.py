@@ -369,3 +369,20 @@ def test_18_warm_up_starts_the_processes_a_render_will_take(monkeypatch):
     finally:
         parallel.stop_standby()
     assert mp.active_children() == []
+
+
+@pytest.mark.parametrize("gain", [1e-9, 1e9])
+def test_19_processes_started_early_never_outlive_a_render_that_does_not_keep_them(
+    monkeypatch, gain
+):
+    # A big job starts its processes at the render's start (parallel.start_early, here for
+    # any job); used (a tiny start threshold) or not (a huge one), none is left afterwards.
+    monkeypatch.setattr(parallel, "EARLY_PIXELS", 1)
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", gain)
+    spec = sample("room_mirror.json", 40, 30)
+    one = render(spec, "A")
+    two = render(spec, "A", workers=2)
+    np.testing.assert_array_equal(two.image, one.image)
+    assert two.stats["worker_processes"] == (1 if gain < 1 else 0)
+    assert parallel.standby_workers() == 0
+    assert mp.active_children() == []
