@@ -58,6 +58,7 @@ class ViewJob:
                     progress=self._progress,
                     cancel=self.cancelled.is_set,
                     workers=self.workers,
+                    keep_workers=True,  # the next stage, or F12, takes them (standby workers)
                     **kwargs,
                 )
                 with self.lock:
