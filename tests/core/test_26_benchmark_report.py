@@ -265,3 +265,16 @@ def test_19_markdown_of_every_section():
     assert "2-worker Dask LocalCluster vs 2 local workers, within 20%: Dask 1.1 s" in md
     lines = [v for v in md.splitlines() if v.startswith("- ") and v.endswith(")")]
     assert len(lines) >= len(res["targets"]) + len(res["earlier_targets"])
+
+
+def test_15_the_judged_speed_up_is_the_one_named_and_the_others_are_shown():
+    # The core's target is judged on --workers 2 (processes started by the render), not on
+    # standby workers; F12's on the later F12s of a session, the first one shown beside it.
+    w = {"one_worker_seconds": 10.0, "two_workers_seconds": 6.25, "speedup": 1.6}
+    w.update(standby_seconds=5.0, standby_speedup=2.0, scene="s", same_pixels=True)
+    f12 = {"one_worker_seconds": 0.8, "two_workers_seconds": 0.45, "speedup": 1.78}
+    f12.update(first_f12_seconds=[1.1, 0.9], first_f12_speedup=1.22, same_pixels=True)
+    local, f12_target, _ = rep.worker_targets({"workers": w, "blender": f12})
+    assert local["met"] is False and "kept as standby workers: 5.0 s = 2.0x" in local["measured"]
+    assert f12_target["met"] is True and "later F12s" in f12_target["target"]
+    assert "the first F12 of a session: 1.1 s -> 0.9 s = 1.22x" in f12_target["measured"]
