@@ -117,6 +117,8 @@ def blender_result(result, region, render):
     rows top-down. With "Crop to Render Region" the region alone; without, the full frame
     with the region in place and black (id -1) around it, as Blender composes it."""
     row0, row1, col0, col1 = region
+    if region == (0, result.image.shape[0], 0, result.image.shape[1]):  # the whole frame
+        return {"image": result.image, "polygon_ids": result.polygon_ids}  # (no copy)
     if render.use_border and render.use_crop_to_border:
         return {
             "image": result.image[row0:row1, col0:col1],
