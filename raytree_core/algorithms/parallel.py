@@ -249,7 +249,6 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
 BEAT = (-1, "beat", None)
 
 
-RELEASED = (-1, "released", None)
 SCENE, RELEASE = "scene", "release"  # messages to a worker: (SCENE, scene, search), (RELEASE,)
 
 
@@ -287,11 +286,9 @@ def _worker(conn, parent_pid: int) -> None:
                 (_, scene, search), model = message, None
                 holding.set()
                 send(BEAT)  # ready: the caller hands tasks only to a worker that holds the scene
-            elif message[0] == RELEASE:
+            elif message[0] == RELEASE:  # idle until the next SCENE: silent, holding nothing
                 scene = search = model = None
-                with lock:  # no beat after RELEASED: the next render hears only its own
-                    holding.clear()
-                    conn.send(RELEASED)
+                holding.clear()
             elif (model := _task(send, scene, search, message, model)) is _FAILED:
                 break
     except (EOFError, OSError):  # the caller closed the pipe or died: leave, quietly
@@ -361,18 +358,6 @@ def _spawn_worker(exe: str):
     finally:
         mp.spawn.set_executable(previous)
     return process, parent, sender
-
-
-def _released(process, conn, sender) -> bool:
-    """Waits up to STOP_SECONDS for a worker's RELEASED (the beats before it are dropped)."""
-    deadline = time.monotonic() + STOP_SECONDS
-    try:
-        while sender.failed is None and conn.poll(max(0.0, deadline - time.monotonic())):
-            if conn.recv() == RELEASED:
-                return process.is_alive()
-    except (EOFError, OSError):
-        pass
-    return False
 
 
 def _take_standby(exe: str, n: int) -> list:
@@ -655,15 +640,17 @@ class WorkerPool(TilePool):
         self.senders.append(sender)
 
     def park(self) -> None:
-        """After a render that ended well: each process drops the scene (RELEASE) and waits,
-        idle, as a standby worker for the next render (of any scene, with the same
-        interpreter); one that does not say RELEASED within STOP_SECONDS is stopped."""
+        """After a render that ended well: each process is told to drop the scene (RELEASE)
+        and waits, idle, as a standby worker for the next render (of any scene, with the same
+        interpreter). Nothing is waited for: a process still starting (importing numpy) is
+        parked too, and its pipe keeps the order (RELEASE, then the next render's scene)."""
         exe = python_executable()
         kept, stop = [], []
-        for sender in self.senders:
-            sender.put((RELEASE,))
         for entry in zip(self.procs, self.conns, self.senders, strict=True):
-            (kept if _released(*entry) else stop).append(entry)
+            alive = entry[0].is_alive() and entry[2].failed is None
+            (kept if alive else stop).append(entry)
+            if alive:
+                entry[2].put((RELEASE,))
         if stop:
             _stop(*(list(x) for x in zip(*stop, strict=True)), polite=False)
         self.procs, self.conns, self.senders = [], [], []
@@ -810,7 +797,7 @@ class _Run:
 
     def answer(self, w: int, message) -> None:
         k, status, payload = message
-        if status == "beat":
+        if status == "beat":  # (perhaps one from before the last RELEASE: harmless)
             return
         if status != "ok":
             raise WorkerError(f"worker process {w + 1} failed: {payload}")
