@@ -40,6 +40,23 @@ def edge_mask(scene) -> np.ndarray:
     return mask
 
 
+def next_to_other_surface(scene) -> np.ndarray:
+    """(H, W) bool: covered pixels with a 4-neighbour that sees another surface (or nothing).
+    A cell of B across surfaces that holds such a pixel and its neighbour never agrees, so B
+    splits there down to pixels: about that many primary rays are traced whatever n is (the
+    figures in docs/performance.md, "B n = 4 against A on held-out scenes")."""
+    ids = visible_polygons(scene)
+    surface = np.append(surface_ids(scene.polygons), -1)[ids]
+    out = np.zeros(ids.shape, dtype=bool)
+    across = surface[:, :-1] != surface[:, 1:]
+    out[:, :-1] |= across
+    out[:, 1:] |= across
+    down = surface[:-1] != surface[1:]
+    out[:-1] |= down
+    out[1:] |= down
+    return out & (ids >= 0)
+
+
 def _near_change(label) -> np.ndarray:
     """Pixels whose 3 x 3 neighbourhood holds another label than theirs, or whose label
     another pixel's neighbourhood differs from (both sides of every change)."""

@@ -6,7 +6,7 @@ import pytest
 from scenekit import material, point_light, scene
 
 from raytree_core import render
-from raytree_core.analysis.coherence import darker_than, edge_mask
+from raytree_core.analysis.coherence import darker_than, edge_mask, next_to_other_surface
 from raytree_core.analysis.scenes import scanned_scene
 from raytree_core.geometry.polygons import Polygons
 from raytree_core.geometry.scene import load_scene
@@ -166,3 +166,13 @@ def test_06_surface_cells_are_exact_at_shadow_edges(algorithm):
     assert dark.any() and (~dark & on_wall).any()
     np.testing.assert_array_equal(b.image[dark], 0)  # the shadow stays black
     assert b.stats["rays"]["primary"] < a.stats["rays"]["primary"] / 2
+
+
+def test_07_pixels_next_to_another_surface():
+    """The two meshes of _two_quads meet between pixel columns 1 and 2 of the 9 x 9 image:
+    those two columns, every line, are next to another surface; one mesh has none."""
+    two = next_to_other_surface(load_scene(_two_quads(True)))
+    expected = np.zeros((9, 9), dtype=bool)
+    expected[:, 1:3] = True
+    np.testing.assert_array_equal(two, expected)
+    assert not next_to_other_surface(load_scene(_two_quads(False))).any()
