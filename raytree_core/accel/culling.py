@@ -370,16 +370,18 @@ class ListedPairs(PairLayout):
         return rows(self.oc, at[0]), self.b[at]
 
 
-def cull(rays: Rays, polygons, pairs, counters: CullingCounters, mag: np.ndarray):
+def cull(rays: Rays, polygons, pairs, counters: CullingCounters, mag: np.ndarray, o_norm=None):
     """The paper's tests a, b, c, d, in its order, on the pairs of ``rays`` and ``polygons``
     that ``pairs`` (a PairLayout: AllPairs or ListedPairs) lays out; ``mag`` is
-    error_magnitude(polygons). Adds each pair to ``counters`` once: as tested, then as rejected
-    by the first test that rejects it, or as passed.
+    error_magnitude(polygons); ``o_norm``, if given, the norms of the rays' origins (a caller
+    that culls the same rays many times computes them once). Adds each pair to ``counters``
+    once: as tested, then as rejected by the first test that rejects it, or as passed.
 
     Returns (ray index in ``rays``, polygon index, t, t's error bound) of the pairs that pass
     all four and whose plane lies on the ray (t in (tmin, tmax); that check counts with d).
     """
-    o_norm = np.linalg.norm(rays.origin, axis=1)
+    if o_norm is None:
+        o_norm = np.linalg.norm(rays.origin, axis=1)
     # a. (the polygon a ray leaves is never a candidate, and not counted)
     pass_a = test_a_not_parallel(pairs.nd)
     skipped, n_skip = pairs.skipped(rays.skip)

@@ -101,6 +101,9 @@ class Octree:
         t0 = time.perf_counter()
         self.polygons = polygons
         self.P = len(polygons)
+        # (ray, polygon) keys: ray << _shift | polygon (_waves)
+        self._shift = max(1, (self.P - 1).bit_length())
+        self._mask = (1 << self._shift) - 1
         plo, phi = polygon_boxes(polygons)
         root_lo, root_hi, self.scale = _root_cell(plo, phi)
         tree = _Builder(plo, phi, leaf_size, max_depth, split_growth)
@@ -139,24 +142,31 @@ class Octree:
 
     def crossed_cells(self, rays: Rays, ray, t_lo, t_hi):
         """The non-empty leaf cells that the stretch [t_lo, t_hi] of each ray of ``ray`` (indices
-        into ``rays``) crosses: (ray index, cell id, distance at which the ray enters the cell,
-        or t_lo if it starts inside) triples, in no particular order.
+        into ``rays``, increasing) crosses: (ray index, cell id, distance at which the ray
+        enters the cell, or t_lo if it starts inside) triples, sorted by ray, then distance,
+        then cell (the order in which ``_waves`` tests a ray's leaves).
 
         In batches of ``DESCENT_RAYS`` rays, whose working arrays stay in a core's cache
         (measured: 16,384 rays at once made the descent 1.5x slower on a 70k-polygon mesh).
+        Each batch is sorted on its own (its rays follow the previous batch's), on the ray's
+        rank within the batch as a 16-bit key, which numpy sorts by radix: 2.7x faster than
+        one lexsort of the whole group (numpy 1.26).
         """
         parts = []
         for s in range(0, len(ray), DESCENT_RAYS):
             part = slice(s, s + DESCENT_RAYS)
-            parts.append(self._descend(rays, ray[part], t_lo[part], t_hi[part]))
+            local, cell, enter = self._descend(rays, ray[part], t_lo[part], t_hi[part])
+            order = np.lexsort((cell, enter, local.astype(np.int16)))
+            parts.append((ray[part][local[order]], cell[order], enter[order]))
         if not parts:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         return tuple(np.concatenate(v) for v in zip(*parts, strict=True))
 
     def _descend(self, rays: Rays, ray, t_lo, t_hi):
-        """crossed_cells for one batch. Breadth-first: per level, every (stretch, node) pair
-        crossing its node's cell is kept; a leaf's pair is an answer, an inner node's expands
-        to those of its non-empty children that the stretch crosses (``_child_slabs``)."""
+        """crossed_cells for one batch, unsorted, the rays by their rank in ``ray``.
+        Breadth-first: per level, every (stretch, node) pair crossing its node's cell is kept;
+        a leaf's pair is an answer, an inner node's expands to those of its non-empty children
+        that the stretch crosses (``_child_slabs``)."""
         o = rays.origin[ray]
         with np.errstate(divide="ignore"):
             inv = 1.0 / rays.direction[ray]
@@ -174,7 +184,7 @@ class Octree:
         while len(sel):
             fc = self.first_child[node]
             is_leaf = fc < 0
-            out_r.append(ray[sel[is_leaf]])
+            out_r.append(sel[is_leaf])
             out_c.append(node[is_leaf])
             out_t.append(enter[is_leaf])
             inner = ~is_leaf
@@ -275,43 +285,47 @@ class Octree:
         """The culling tests on the polygons of the (ray, leaf) pairs, each ray's leaves in the
         order it enters them: the first ``FIRST_WAVE`` leaves of every ray, then twice as many,
         and so on, until ``stop`` or the last leaf. A polygon in several leaves of a ray is
-        tested once (``seen``)."""
-        order = np.lexsort((cell, enter, ri))  # cell: one order, whatever the descent's
-        ri, cell, enter = ri[order], cell[order], enter[order]
+        tested once (``seen``). The pairs come sorted (``crossed_cells``), so each ray's leaves
+        are one run (``head``, ``count``): a wave gathers its leaves from the runs of the rays
+        still going, and the rays that stop leave the short per-ray arrays (compaction), not
+        masks over every pair left. A (ray, polygon) key is ray << ``_shift`` | polygon, the
+        order of (ray, polygon), unpacked by a shift and a mask (an integer division by P cost
+        more than the sort of the keys)."""
+        o_norm = np.linalg.norm(rays.origin, axis=1)  # cull's, once per group, not per call
         first = np.ones(len(ri), dtype=bool)
         np.not_equal(ri[1:], ri[:-1], out=first[1:])
         head = np.nonzero(first)[0]
-        rank = np.arange(len(ri)) - np.repeat(head, np.diff(np.append(head, len(ri))))
-        going = np.zeros(len(rays), dtype=bool)
+        count = np.diff(np.append(head, len(ri)))
+        going = ri[head]  # the rays still going, with the run of their leaves (head, count)
         seen = np.zeros(0, dtype=np.int64)  # sorted (ray, polygon) keys tested so far
-        hi = FIRST_WAVE
-        while len(ri):
-            now = rank < hi
-            keys = _sorted_unique(self._pair_keys(ri[now], cell[now]))
+        lo, hi = 0, FIRST_WAVE
+        while len(going):
+            n_now = np.minimum(count, hi) - lo  # >= 1: every going ray has a leaf at rank lo
+            at = np.repeat(head + lo - (np.cumsum(n_now) - n_now), n_now)
+            at += np.arange(len(at))
+            keys = _sorted_unique(self._pair_keys(np.repeat(going, n_now), cell[at]))
             keys, seen = _new_keys(keys, seen)
             for k in range(0, len(keys), PAIRS_PER_TEST):
-                pri, ppi = np.divmod(keys[k : k + PAIRS_PER_TEST], self.P)
+                part = keys[k : k + PAIRS_PER_TEST]
+                pri, ppi = part >> self._shift, part & self._mask
                 pairs = ListedPairs(rays, self.polygons, pri, ppi)
-                yield cull(rays, self.polygons, pairs, counters, self._mag)
-            later = ~now
-            ri, cell, enter, rank = ri[later], cell[later], enter[later], rank[later]
-            nxt = np.nonzero(rank == hi)[0]  # each going ray's next leaf
-            done = nxt[stop(ri[nxt], enter[nxt])]
-            going[:] = False
-            going[ri] = True
-            going[ri[done]] = False
-            if len(done):
-                keep = going[ri]
-                ri, cell, enter, rank = ri[keep], cell[keep], enter[keep], rank[keep]
-            seen = seen[going[seen // self.P]]  # forget the keys of rays that left
-            hi = 2 * hi + FIRST_WAVE
+                yield cull(rays, self.polygons, pairs, counters, self._mag, o_norm)
+            more = np.nonzero(count > hi)[0]  # the rays with a leaf at rank hi, their next
+            more = more[~stop(going[more], enter[head[more] + hi])]
+            if len(more) < len(going):
+                head, count, going = head[more], count[more], going[more]
+                alive = np.zeros(len(rays), dtype=bool)
+                alive[going] = True
+                seen = seen[alive[seen >> self._shift]]  # forget the keys of rays that left
+            lo, hi = hi, 2 * hi + FIRST_WAVE
 
     def _pair_keys(self, ri, cell):
-        """ray * P + polygon for every polygon of every (ray, cell) pair."""
+        """ray << _shift | polygon for every polygon of every (ray, cell) pair."""
         cnt = self.leaf_count[cell]
-        r = np.repeat(ri, cnt)
-        k = np.arange(len(r)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        return r * self.P + self.leaf_polys[np.repeat(self.leaf_start[cell], cnt) + k]
+        # the position in leaf_polys: the leaf's start plus the rank within its run
+        at = np.repeat(self.leaf_start[cell] - (np.cumsum(cnt) - cnt), cnt)
+        at += np.arange(len(at))
+        return (np.repeat(ri, cnt) << self._shift) | self.leaf_polys[at]
 
     # ------------------------------------------------------------------ the search interface
 
