@@ -105,6 +105,7 @@ class Octree:
         self._shift = max(1, (self.P - 1).bit_length())
         self._mask = (1 << self._shift) - 1
         plo, phi = polygon_boxes(polygons)
+        self.box_rows = np.ascontiguousarray(np.concatenate([plo, phi], axis=1).T)
         root_lo, root_hi, self.scale = _root_cell(plo, phi)
         tree = _Builder(plo, phi, leaf_size, max_depth, split_growth)
         self.depth = tree.build(root_lo, root_hi)
@@ -125,6 +126,11 @@ class Octree:
         self.leaf_polys = np.concatenate(tree.leaf_polys)
         # A node is worth visiting when some polygon is below it.
         self.nonempty = _propagate_nonempty(self.first_child, self.leaf_count > 0, self.depth)
+        # per non-empty node, the box of the polygons' boxes below it, within its cell (rows as
+        # box_rows, a column per such node, ``node_box`` its column, -1 for an empty node): the
+        # descent enters a node only if the ray meets that box (_descend)
+        sizes = [len(fc) for fc in tree.first_child]
+        self.node_box, self.node_box_rows = _node_boxes(self, sizes, plo, phi)
         self.build_seconds = time.perf_counter() - t0
         self._mag = error_magnitude(polygons)  # the culling pipeline's, as the brute force's
 
@@ -164,9 +170,10 @@ class Octree:
 
     def _descend(self, rays: Rays, ray, t_lo, t_hi):
         """crossed_cells for one batch, unsorted, the rays by their rank in ``ray``.
-        Breadth-first: per level, every (stretch, node) pair crossing its node's cell is kept;
-        a leaf's pair is an answer, an inner node's expands to those of its non-empty children
-        that the stretch crosses (``_child_slabs``)."""
+        Breadth-first: per level, every (stretch, node) pair crossing its node's cell and the
+        box of the polygons below it (``node_box``: on a dense mesh a patch across the cell,
+        which most rays pass by) is kept; a leaf's pair is an answer, an inner node's expands
+        to those of its non-empty children that the stretch crosses (``_child_slabs``)."""
         o = rays.origin[ray]
         with np.errstate(divide="ignore"):
             inv = 1.0 / rays.direction[ray]
@@ -193,8 +200,11 @@ class Octree:
                 break
             rows, octs, enter = self._child_slabs(node, np.take(per_ray, sel, axis=1))
             child = fc[rows] + octs
-            keep = self.nonempty[child]
+            col = self.node_box[child]
+            keep = np.nonzero(col >= 0)[0]  # the non-empty children
             sel, node, enter = sel[rows[keep]], child[keep], enter[keep]
+            keep = _meets_boxes(per_ray, sel, self.node_box_rows, col[keep])
+            sel, node, enter = sel[keep], node[keep], enter[keep]
         return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_t)
 
     def _root_slab(self, o, inv):
@@ -271,6 +281,12 @@ class Octree:
         end = np.minimum(tf, rays.tmax)  # past it the ray is outside the root's cell
         start = np.maximum(tn, 0.0)
         active = np.nonzero((tn <= tf + slack) & (start <= end + slack))[0]
+        # per ray, what _meets_box needs, a row each (as _child_slabs' rows)
+        with np.errstate(divide="ignore"):
+            inv = 1.0 / rays.direction
+        ray_rows = np.concatenate(
+            [rays.origin.T, inv.T, (start - slack)[None], (end + slack)[None], slack[None]]
+        )
         group = len(rays)  # rays per step: halved while a step's pairs exceed KEYS_PER_STEP
         s = 0
         while s < len(active):
@@ -279,9 +295,9 @@ class Octree:
             ri, cell, enter = self.crossed_cells(rays, part, start[part], end[part])
             if int(self.leaf_count[cell].sum()) > KEYS_PER_STEP:
                 group = max(1, group // 2)  # bounds the memory, whatever the polygon count
-            yield from self._waves(rays, ri, cell, enter, counters, stop)
+            yield from self._waves(rays, ray_rows, (ri, cell, enter), counters, stop)
 
-    def _waves(self, rays: Rays, ri, cell, enter, counters, stop):
+    def _waves(self, rays: Rays, ray_rows, leaves, counters, stop):
         """The culling tests on the polygons of the (ray, leaf) pairs, each ray's leaves in the
         order it enters them: the first ``FIRST_WAVE`` leaves of every ray, then twice as many,
         and so on, until ``stop`` or the last leaf. A polygon in several leaves of a ray is
@@ -290,7 +306,9 @@ class Octree:
         still going, and the rays that stop leave the short per-ray arrays (compaction), not
         masks over every pair left. A (ray, polygon) key is ray << ``_shift`` | polygon, the
         order of (ray, polygon), unpacked by a shift and a mask (an integer division by P cost
-        more than the sort of the keys)."""
+        more than the sort of the keys). Only the pairs whose polygon's box the ray's segment
+        meets (``_meets_box``) are keys."""
+        ri, cell, enter = leaves
         o_norm = np.linalg.norm(rays.origin, axis=1)  # cull's, once per group, not per call
         first = np.ones(len(ri), dtype=bool)
         np.not_equal(ri[1:], ri[:-1], out=first[1:])
@@ -303,7 +321,9 @@ class Octree:
             n_now = np.minimum(count, hi) - lo  # >= 1: every going ray has a leaf at rank lo
             at = np.repeat(head + lo - (np.cumsum(n_now) - n_now), n_now)
             at += np.arange(len(at))
-            keys = _sorted_unique(self._pair_keys(np.repeat(going, n_now), cell[at]))
+            r, p = self._leaf_pairs(np.repeat(going, n_now), cell[at])
+            meets = self._meets_box(ray_rows, r, p)
+            keys = _sorted_unique((r[meets] << self._shift) | p[meets])
             keys, seen = _new_keys(keys, seen)
             for k in range(0, len(keys), PAIRS_PER_TEST):
                 part = keys[k : k + PAIRS_PER_TEST]
@@ -319,13 +339,22 @@ class Octree:
                 seen = seen[alive[seen >> self._shift]]  # forget the keys of rays that left
             lo, hi = hi, 2 * hi + FIRST_WAVE
 
-    def _pair_keys(self, ri, cell):
-        """ray << _shift | polygon for every polygon of every (ray, cell) pair."""
+    def _leaf_pairs(self, ri, cell):
+        """(ray, polygon) for every polygon of every (ray, cell) pair."""
         cnt = self.leaf_count[cell]
         # the position in leaf_polys: the leaf's start plus the rank within its run
         at = np.repeat(self.leaf_start[cell] - (np.cumsum(cnt) - cnt), cnt)
         at += np.arange(len(at))
-        return (np.repeat(ri, cnt) << self._shift) | self.leaf_polys[at]
+        return np.repeat(ri, cnt), self.leaf_polys[at]
+
+    def _meets_box(self, ray_rows, r, p):
+        """Whether the segment of ray ``r`` meets the padded box of polygon ``p`` (pairs;
+        ``_meets_boxes``). On a dense mesh a leaf's polygons are a patch across its cell, which
+        most rays crossing the cell pass by: measured on the 70k scan, 1 pair in 7 of those
+        listed passes, for a fraction of the culling tests' cost per pair. The hit point of a
+        polygon that culling.cull finds on the segment lies in its box, as it lies in a leaf
+        the ray crosses: the test drops no candidate."""
+        return _meets_boxes(ray_rows, r, self.box_rows, p)
 
     # ------------------------------------------------------------------ the search interface
 
@@ -491,6 +520,54 @@ class _Builder:
         return clo, chi
 
 
+def _node_boxes(tree, sizes, plo, phi):
+    """Per non-empty node, the box of the polygons' boxes (plo, phi) below it, clipped to its
+    cell: (column per node or -1 if empty, (6, columns) rows of low x, y, z and high x, y, z).
+    Level by level from the deepest (``sizes``: the nodes per level, in id order): a leaf's
+    from its polygons, an inner node's from its children's."""
+    col = np.full(len(tree.first_child), -1, dtype=np.int64)
+    parts, n_cols = [], 0
+    below = np.zeros((6, 1))  # the level below's rows, and a last column for empty children
+    ends = np.cumsum(sizes)
+    for end, size in zip(ends[::-1], sizes[::-1], strict=True):
+        ids = np.arange(end - size, end)
+        ids = ids[tree.nonempty[ids]]
+        rows = np.empty((6, len(ids)))
+        inner = tree.first_child[ids] >= 0
+        leaves = ids[~inner]
+        rows[:, ~inner] = _leaf_boxes(tree, leaves, plo, phi)
+        kids = col[tree.first_child[ids[inner]][:, None] + np.arange(8)]  # (inner, 8)
+        kids = np.where(kids >= 0, kids - (n_cols - (below.shape[1] - 1)), below.shape[1] - 1)
+        got = below[:, kids]  # (6, inner, 8)
+        rows[:3, inner] = got[:3].min(axis=2)
+        rows[3:, inner] = got[3:].max(axis=2)
+        col[ids] = n_cols + np.arange(len(ids))
+        n_cols += len(ids)
+        parts.append(rows)
+        empty = np.array([[np.inf] * 3 + [-np.inf] * 3]).T
+        below = np.concatenate([rows, empty], axis=1)
+    return col, np.concatenate(parts, axis=1) if parts else np.zeros((6, 0))
+
+
+def _leaf_boxes(tree, leaves, plo, phi):
+    """The box of the polygons' boxes (plo, phi) of each of ``leaves`` (leaves with polygons,
+    in node order: their runs of leaf_polys follow each other), clipped to the leaf's cell:
+    (6, leaves), low x, y, z and high x, y, z. In blocks of leaves (bounded memory)."""
+    out = np.empty((6, len(leaves)))
+    step = 1 << 16
+    for s in range(0, len(leaves), step):
+        part = leaves[s : s + step]
+        first = tree.leaf_start[part]
+        end = first[-1] + tree.leaf_count[part[-1]]
+        polys = tree.leaf_polys[first[0] : end]
+        at = first - first[0]
+        lo = np.minimum.reduceat(np.take(plo, polys, axis=0), at, axis=0)
+        hi = np.maximum.reduceat(np.take(phi, polys, axis=0), at, axis=0)
+        out[:3, s : s + step] = np.maximum(lo, tree.lo[part]).T
+        out[3:, s : s + step] = np.minimum(hi, tree.hi[part]).T
+    return out
+
+
 def _propagate_nonempty(first_child, nonempty, depth):
     """A node is non-empty when it is a leaf with polygons or has a non-empty child: one
     vectorized step per level, from the leaves up."""
@@ -528,3 +605,32 @@ def _sorted_isin(keys, sorted_set):
     at = np.searchsorted(sorted_set, keys)
     at = np.minimum(at, len(sorted_set) - 1)
     return sorted_set[at] == keys
+
+
+def _meets_boxes(ray_rows, r, box_rows, b):
+    """Whether the segment of ray ``r`` meets box ``b`` (pairs): the descent's slab test, with
+    its slack both in t and in space (each box grown by it). ``ray_rows`` holds a row per
+    quantity, a column per ray: origin, 1 / direction, the segment's start and end widened by
+    the slack, the slack (_rounds, _descend); ``box_rows`` the boxes' low x, y, z and high x,
+    y, z, a column per box. In slices of ``PAIRS_PER_TEST`` pairs, whose arrays stay in cache
+    (one slice of millions ran 2x slower)."""
+    meets = np.empty(len(r), dtype=bool)
+    for s in range(0, len(r), PAIRS_PER_TEST):
+        part = slice(s, s + PAIRS_PER_TEST)
+        R = np.take(ray_rows, r[part], axis=1)
+        B = np.take(box_rows, b[part], axis=1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            B[:3] -= R[:3]
+            B[3:] -= R[:3]
+            B[:3] -= R[8]
+            B[3:] += R[8]
+            B[:3] *= R[3:6]
+            B[3:] *= R[3:6]
+        # nan (a ray in the plane of a side) stays out, as in _child_slabs: fmax / fmin skip it
+        lo = np.minimum(B[:3], B[3:])
+        hi = np.maximum(B[:3], B[3:])
+        tn = np.fmax(np.fmax(lo[0], lo[1]), np.fmax(lo[2], R[6]))
+        tf = np.fmin(np.fmin(hi[0], hi[1]), np.fmin(hi[2], R[7]))
+        tf += R[8]
+        meets[part] = tn <= tf
+    return meets
