@@ -187,6 +187,7 @@ class Octree:
         # per ray, what _child_slabs needs, a row each: origin, 1 / direction, the stretch's
         # start and end widened by the slack, the slack
         per_ray = np.concatenate([o.T, inv.T, lo_b[None], hi_b[None], sl[None]])
+        box_ray = _box_rows_of_rays(o, inv, lo_b, hi_b, sl)
         out_r, out_c, out_t = [], [], []
         while len(sel):
             fc = self.first_child[node]
@@ -203,7 +204,7 @@ class Octree:
             col = self.node_box[child]
             keep = np.nonzero(col >= 0)[0]  # the non-empty children
             sel, node, enter = sel[rows[keep]], child[keep], enter[keep]
-            keep = _meets_boxes(per_ray, sel, self.node_box_rows, col[keep])
+            keep = _meets_boxes(box_ray, sel, self.node_box_rows, col[keep])
             sel, node, enter = sel[keep], node[keep], enter[keep]
         return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_t)
 
@@ -281,12 +282,9 @@ class Octree:
         end = np.minimum(tf, rays.tmax)  # past it the ray is outside the root's cell
         start = np.maximum(tn, 0.0)
         active = np.nonzero((tn <= tf + slack) & (start <= end + slack))[0]
-        # per ray, what _meets_box needs, a row each (as _child_slabs' rows)
         with np.errstate(divide="ignore"):
             inv = 1.0 / rays.direction
-        ray_rows = np.concatenate(
-            [rays.origin.T, inv.T, (start - slack)[None], (end + slack)[None], slack[None]]
-        )
+        ray_rows = _box_rows_of_rays(rays.origin, inv, start - slack, end + slack, slack)
         group = len(rays)  # rays per step: halved while a step's pairs exceed KEYS_PER_STEP
         s = 0
         while s < len(active):
@@ -607,12 +605,20 @@ def _sorted_isin(keys, sorted_set):
     return sorted_set[at] == keys
 
 
+def _box_rows_of_rays(o, inv, lo_b, hi_b, sl):
+    """What _meets_boxes needs of each ray (origin ``o``, 1 / direction, the segment's start
+    and end widened by the slack ``sl``), a row per quantity: the origin plus and minus the
+    slack (a box's low side minus the first is its low side grown by the slack, relative to
+    the origin: one subtraction for both), 1 / direction, the start, the end plus the
+    slack."""
+    return np.concatenate([(o + sl[:, None]).T, (o - sl[:, None]).T, inv.T, [lo_b, hi_b + sl]])
+
+
 def _meets_boxes(ray_rows, r, box_rows, b):
     """Whether the segment of ray ``r`` meets box ``b`` (pairs): the descent's slab test, with
-    its slack both in t and in space (each box grown by it). ``ray_rows`` holds a row per
-    quantity, a column per ray: origin, 1 / direction, the segment's start and end widened by
-    the slack, the slack (_rounds, _descend); ``box_rows`` the boxes' low x, y, z and high x,
-    y, z, a column per box. In slices of ``PAIRS_PER_TEST`` pairs, whose arrays stay in cache
+    its slack both in t and in space (each box grown by it). ``ray_rows`` is
+    _box_rows_of_rays' (a column per ray), ``box_rows`` the boxes' low x, y, z and high x, y,
+    z, a column per box. In slices of ``PAIRS_PER_TEST`` pairs, whose arrays stay in cache
     (one slice of millions ran 2x slower)."""
     meets = np.empty(len(r), dtype=bool)
     for s in range(0, len(r), PAIRS_PER_TEST):
@@ -620,17 +626,13 @@ def _meets_boxes(ray_rows, r, box_rows, b):
         R = np.take(ray_rows, r[part], axis=1)
         B = np.take(box_rows, b[part], axis=1)
         with np.errstate(invalid="ignore", over="ignore"):
-            B[:3] -= R[:3]
-            B[3:] -= R[:3]
-            B[:3] -= R[8]
-            B[3:] += R[8]
-            B[:3] *= R[3:6]
-            B[3:] *= R[3:6]
+            B -= R[:6]
+            B[:3] *= R[6:9]
+            B[3:] *= R[6:9]
         # nan (a ray in the plane of a side) stays out, as in _child_slabs: fmax / fmin skip it
         lo = np.minimum(B[:3], B[3:])
         hi = np.maximum(B[:3], B[3:])
-        tn = np.fmax(np.fmax(lo[0], lo[1]), np.fmax(lo[2], R[6]))
-        tf = np.fmin(np.fmin(hi[0], hi[1]), np.fmin(hi[2], R[7]))
-        tf += R[8]
+        tn = np.fmax(np.fmax(lo[0], lo[1]), np.fmax(lo[2], R[9]))
+        tf = np.fmin(np.fmin(hi[0], hi[1]), np.fmin(hi[2], R[10]))
         meets[part] = tn <= tf
     return meets

@@ -230,3 +230,44 @@ def test_09_both_searches_are_the_one_search_and_skip_the_polygon_a_ray_leaves()
         if isinstance(search, BruteForce):
             # every pair but a ray and the polygon it leaves: that one is not even tested
             assert c.tested == n * n - n
+
+
+def test_10_rays_in_the_planes_of_polygon_boxes_find_what_the_brute_force_finds():
+    # The octree tests a polygon only if the ray meets its (padded) box, and enters a node only
+    # if the ray meets the box of the polygons below it. Rays lying in the plane of a box's
+    # side (a zero direction component, the origin's coordinate on that side or on a vertex of
+    # the polygon) are where a slab test without its slack would drop a polygon it meets.
+    polys = soup(300, seed=21)
+    plo, phi = polygon_boxes(polys)
+    rng = np.random.default_rng(22)
+    n = 3000
+    p = rng.integers(0, len(polys), n)
+    rays = random_rays(polys, n, 23, segments=True)
+    o = rays.origin.copy()
+    axis = rng.integers(0, 3, n)
+    # on the box's low or high side, or on a vertex's coordinate
+    vertex = polys.vertices[polys.offsets[p]]
+    side = rng.integers(0, 3, n)
+    o[np.arange(n), axis] = np.choose(
+        side, [plo[p, axis], phi[p, axis], vertex[np.arange(n), axis]]
+    )
+    # aimed at the polygon's centre within that plane, so that many of them meet it
+    aim = polys.centroid[p].copy()
+    aim[np.arange(n), axis] = o[np.arange(n), axis]
+    d = aim - o
+    there = np.nonzero(np.linalg.norm(d, axis=1) < 1e-9)[0]  # at the centre already
+    d[there, (axis[there] + 1) % 3] = 1.0
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    rays = Rays.make(o, d, tmax=rays.tmax)
+    tree, brute = Octree(polys), BruteForce(polys)
+    bp, bt = brute.intersect(rays, CullingCounters())
+    op, ot = tree.intersect(rays, CullingCounters())
+    np.testing.assert_array_equal(op, bp)
+    np.testing.assert_array_equal(ot, bt)
+    assert (bp >= 0).sum() > n // 4
+    kt = np.full(len(polys), 0.5)
+    cb, co = CullingCounters(), CullingCounters()
+    sb = brute.transmittance(rays, kt, cb)
+    so = tree.transmittance(rays, kt, co)
+    np.testing.assert_allclose(so, sb, rtol=1e-12)
+    assert co.passed == cb.passed  # every polygon on every segment found, once
