@@ -21,7 +21,16 @@ Why an octree, and this one:
   ``crossed_cells``); then each ray's leaves are tested near to far in waves of doubling
   length (``_rounds``, ``_waves``). A ray leaves as soon as the next leaf starts past its best
   hit (``intersect``), or it has an opaque polygon on its segment (``transmittance``), so a
-  shadow ray blocked near its origin tests no polygon beyond. A group of rays is bounded in
+  shadow ray blocked near its origin tests no polygon beyond.
+* Boxes inside the cells. On a dense mesh the polygons of a cell are a patch across it, which
+  most rays crossing the cell pass by. Every non-empty node keeps the box of the polygons'
+  boxes below it (within its cell) and the same box without its largest polygon: the descent
+  enters a node only if the ray meets its box (the one without the polygon the ray leaves, if
+  that is the largest: rays from a floor skip the floor's cells), and a polygon of a leaf
+  reaches the culling tests only if the ray meets the polygon's own box (``_meets_box``).
+  Measured on a 70k-polygon scan: half the (ray, node) expansions, and 1 pair in 17 of those
+  tested before. The same slab test and slack as the cells', so no polygon the ray meets is
+  dropped: its hit point lies in its box as it lies in its cell. A group of rays is bounded in
   (ray, polygon) pairs: the memory does not grow with the polygon count. Uniqueness of pairs
   is by sorting and merging, never by hashing (numpy 2's ``np.unique`` hashes, many times
   slower). The descent's arrays are laid out a row per quantity (numpy is many times faster on
@@ -29,13 +38,14 @@ Why an octree, and this one:
 * The paper's tests a to d run through the one culling pipeline (culling.cull, with the brute
   force's error bounds), pair by pair (culling.ListedPairs) on the polygons of the visited
   cells, so the counters keep their meaning: ``tested`` counts the (ray, polygon) pairs the
-  octree let through (each pair once, even when the polygon sits in several cells the ray
-  crosses), and each test's rejections among them.
+  octree let through (its cells and boxes; each pair once, even when the polygon sits in
+  several cells the ray crosses), and each test's rejections among them.
 
 Exactness. The nearest hit is chosen among the candidates found with the same rule as the brute
 force (search.nearest_per_key: ties within the error bounds go to the lowest polygon index).
-Polygon boxes are padded by their rounding margin and the slab test has a slack, so a polygon
-the ray meets is always in a cell the ray is found to cross; a ray goes on while the cells
+Polygon boxes are padded by their rounding margin and the slab test has a slack (in t and, for
+the boxes, in space), so a polygon the ray meets is always in a cell the ray is found to cross
+and passes the box tests; a ray goes on while the cells
 ahead start within ``TIE_MARGIN`` (relative to the scene's size) of its best hit, so
 polygons that tie with the best hit are found too. Hence the same polygon as the brute force
 at every ray (test_13), and the same t to the bit: both take t from the same per-pair
@@ -130,7 +140,12 @@ class Octree:
         # box_rows, a column per such node, ``node_box`` its column, -1 for an empty node): the
         # descent enters a node only if the ray meets that box (_descend)
         sizes = [len(fc) for fc in tree.first_child]
-        self.node_box, self.node_box_rows = _node_boxes(self, sizes, plo, phi)
+        self.node_box, rows, self.node_big = _node_boxes(self, sizes, plo, phi)
+        # a column per box: the nodes' boxes, then the same without their largest polygon
+        # (``node_big``: a ray leaving that polygon, as from a floor, takes that one)
+        self.node_box_rows = np.ascontiguousarray(np.concatenate([rows[:6], rows[6:]], axis=1))
+        without_empty = (rows[6:9] > rows[9:12]).any(axis=0)
+        self.node_box_empty = np.concatenate([np.zeros(rows.shape[1], bool), without_empty])
         self.build_seconds = time.perf_counter() - t0
         self._mag = error_magnitude(polygons)  # the culling pipeline's, as the brute force's
 
@@ -188,6 +203,7 @@ class Octree:
         # start and end widened by the slack, the slack
         per_ray = np.concatenate([o.T, inv.T, lo_b[None], hi_b[None], sl[None]])
         box_ray = _box_rows_of_rays(o, inv, lo_b, hi_b, sl)
+        skip = rays.skip[ray]
         out_r, out_c, out_t = [], [], []
         while len(sel):
             fc = self.first_child[node]
@@ -204,7 +220,11 @@ class Octree:
             col = self.node_box[child]
             keep = np.nonzero(col >= 0)[0]  # the non-empty children
             sel, node, enter = sel[rows[keep]], child[keep], enter[keep]
-            keep = _meets_boxes(box_ray, sel, self.node_box_rows, col[keep])
+            col = col[keep]
+            # a ray never meets the polygon it leaves: the box without it, if it is ``big``
+            col = np.where(skip[sel] == self.node_big[col], col + len(self.node_big), col)
+            keep = _meets_boxes(box_ray, sel, self.node_box_rows, col)
+            keep &= ~self.node_box_empty[col]
             sel, node, enter = sel[keep], node[keep], enter[keep]
         return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_t)
 
@@ -520,38 +540,52 @@ class _Builder:
 
 def _node_boxes(tree, sizes, plo, phi):
     """Per non-empty node, the box of the polygons' boxes (plo, phi) below it, clipped to its
-    cell: (column per node or -1 if empty, (6, columns) rows of low x, y, z and high x, y, z).
-    Level by level from the deepest (``sizes``: the nodes per level, in id order): a leaf's
-    from its polygons, an inner node's from its children's."""
+    cell, and the same box without the largest of those polygons (``big``, the largest box,
+    ties to the highest index): (column per node or -1 if empty, (12, columns) rows of low x,
+    y, z and high x, y, z of the box, then of the box without ``big`` (empty: low > high),
+    ``big`` per column). Level by level from the deepest (``sizes``: the nodes per level, in
+    id order): a leaf's from its polygons, an inner node's from its children's (a child holds
+    the node's ``big`` only if it is its own ``big`` too)."""
+    order = np.lexsort((np.arange(len(plo)), (phi - plo).sum(axis=1)))
+    rank = np.empty(len(plo), dtype=np.int64)
+    rank[order] = np.arange(len(plo))
     col = np.full(len(tree.first_child), -1, dtype=np.int64)
-    parts, n_cols = [], 0
-    below = np.zeros((6, 1))  # the level below's rows, and a last column for empty children
+    parts, bigs, n_cols = [], [], 0
+    empty = np.array([[np.inf] * 3 + [-np.inf] * 3] * 2).reshape(12, 1)
+    below, below_big = empty, np.array([-1])  # the level below's, and a column for empty
     ends = np.cumsum(sizes)
     for end, size in zip(ends[::-1], sizes[::-1], strict=True):
         ids = np.arange(end - size, end)
         ids = ids[tree.nonempty[ids]]
-        rows = np.empty((6, len(ids)))
+        rows, big = np.empty((12, len(ids))), np.empty(len(ids), dtype=np.int64)
         inner = tree.first_child[ids] >= 0
-        leaves = ids[~inner]
-        rows[:, ~inner] = _leaf_boxes(tree, leaves, plo, phi)
+        rows[:, ~inner], big[~inner] = _leaf_boxes(tree, ids[~inner], plo, phi, (order, rank))
         kids = col[tree.first_child[ids[inner]][:, None] + np.arange(8)]  # (inner, 8)
-        kids = np.where(kids >= 0, kids - (n_cols - (below.shape[1] - 1)), below.shape[1] - 1)
-        got = below[:, kids]  # (6, inner, 8)
-        rows[:3, inner] = got[:3].min(axis=2)
-        rows[3:, inner] = got[3:].max(axis=2)
+        last = below.shape[1] - 1
+        kids = np.where(kids >= 0, kids - (n_cols - last), last)
+        kid_big = below_big[kids]
+        kid_rank = np.where(kid_big >= 0, rank[kid_big], -1)  # -1: an empty child
+        big[inner] = kid_big[np.arange(len(kids)), np.argmax(kid_rank, axis=1)]
+        got = below[:, kids]  # (12, inner, 8)
+        # without ``big``: a child's box without it where the child holds it, else its box
+        got[6:] = np.where(kid_big == big[inner][:, None], got[6:], got[:6])
+        rows[0:3, inner], rows[6:9, inner] = got[0:3].min(axis=2), got[6:9].min(axis=2)
+        rows[3:6, inner], rows[9:12, inner] = got[3:6].max(axis=2), got[9:12].max(axis=2)
         col[ids] = n_cols + np.arange(len(ids))
         n_cols += len(ids)
         parts.append(rows)
-        empty = np.array([[np.inf] * 3 + [-np.inf] * 3]).T
+        bigs.append(big)
         below = np.concatenate([rows, empty], axis=1)
-    return col, np.concatenate(parts, axis=1) if parts else np.zeros((6, 0))
+        below_big = np.append(big, -1)
+    return col, np.concatenate(parts, axis=1), np.concatenate(bigs)
 
 
-def _leaf_boxes(tree, leaves, plo, phi):
-    """The box of the polygons' boxes (plo, phi) of each of ``leaves`` (leaves with polygons,
-    in node order: their runs of leaf_polys follow each other), clipped to the leaf's cell:
-    (6, leaves), low x, y, z and high x, y, z. In blocks of leaves (bounded memory)."""
-    out = np.empty((6, len(leaves)))
+def _leaf_boxes(tree, leaves, plo, phi, ranked):
+    """_node_boxes for ``leaves`` (leaves with polygons, in node order: their runs of
+    leaf_polys follow each other; ``ranked``: the polygons in order of size, and their rank):
+    (12, leaves) rows, big per leaf. In blocks of leaves (bounded memory)."""
+    order, rank = ranked
+    out, big = np.empty((12, len(leaves))), np.empty(len(leaves), dtype=np.int64)
     step = 1 << 16
     for s in range(0, len(leaves), step):
         part = leaves[s : s + step]
@@ -559,11 +593,17 @@ def _leaf_boxes(tree, leaves, plo, phi):
         end = first[-1] + tree.leaf_count[part[-1]]
         polys = tree.leaf_polys[first[0] : end]
         at = first - first[0]
-        lo = np.minimum.reduceat(np.take(plo, polys, axis=0), at, axis=0)
-        hi = np.maximum.reduceat(np.take(phi, polys, axis=0), at, axis=0)
-        out[:3, s : s + step] = np.maximum(lo, tree.lo[part]).T
-        out[3:, s : s + step] = np.minimum(hi, tree.hi[part]).T
-    return out
+        big[s : s + step] = order[np.maximum.reduceat(rank[polys], at)]
+        lo, hi = np.take(plo, polys, axis=0), np.take(phi, polys, axis=0)
+        for k, (a, b) in enumerate(((lo, hi), (lo, hi))):
+            if k:  # the box without ``big``
+                mine = polys == np.repeat(big[s : s + step], tree.leaf_count[part])
+                a[mine], b[mine] = np.inf, -np.inf
+            box_lo = np.minimum.reduceat(a, at, axis=0)
+            box_hi = np.maximum.reduceat(b, at, axis=0)
+            out[6 * k : 6 * k + 3, s : s + step] = np.maximum(box_lo, tree.lo[part]).T
+            out[6 * k + 3 : 6 * k + 6, s : s + step] = np.minimum(box_hi, tree.hi[part]).T
+    return out, big
 
 
 def _propagate_nonempty(first_child, nonempty, depth):
