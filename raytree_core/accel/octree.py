@@ -71,7 +71,7 @@ LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting help
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most
 RAYS_PER_CHUNK = 1 << 14  # bounds the (ray, cell) and (ray, polygon) arrays of one batch
 TIE_MARGIN = 1e-7  # relative to the scene's size: how far past its best hit a ray looks on
-DESCENT_RAYS = 1 << 11  # rays per descent batch: in cache; at most 2^15 (crossed_cells' key)
+DESCENT_RAYS = 1 << 13  # rays per descent batch (measured, crossed_cells); at most 2^15
 SPLIT_GROWTH = 2  # a node splits only if its children hold at most this many times its polygons
 FIRST_WAVE = 2  # leaves of every ray tested in the first wave; each next wave about doubles
 KEYS_PER_STEP = 1 << 21  # polygons in the leaves of one group of rays, at most about
@@ -167,8 +167,10 @@ class Octree:
         enters the cell, or t_lo if it starts inside) triples, sorted by ray, then distance,
         then cell (the order in which ``_waves`` tests a ray's leaves).
 
-        In batches of ``DESCENT_RAYS`` rays, whose working arrays stay in a core's cache
-        (measured: 16,384 rays at once made the descent 1.5x slower on a 70k-polygon mesh).
+        In batches of ``DESCENT_RAYS`` rays (measured on a 70k-polygon mesh: 16,384 rays at
+        once made the descent 1.5x slower when every ray entered every cell it crossed, so
+        2048; since the boxes prune the cells (``node_box``) 8192 are 4 to 8% faster than
+        2048 over the whole traversal, 16,384 alike).
         Each batch is sorted on its own (its rays follow the previous batch's), on the ray's
         rank within the batch as a 16-bit key, which numpy sorts by radix: 2.7x faster than
         one lexsort of the whole group (numpy 1.26).
