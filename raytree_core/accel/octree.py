@@ -21,7 +21,16 @@ Why an octree, and this one:
   ``crossed_cells``); then each ray's leaves are tested near to far in waves of doubling
   length (``_rounds``, ``_waves``). A ray leaves as soon as the next leaf starts past its best
   hit (``intersect``), or it has an opaque polygon on its segment (``transmittance``), so a
-  shadow ray blocked near its origin tests no polygon beyond. A group of rays is bounded in
+  shadow ray blocked near its origin tests no polygon beyond.
+* Boxes inside the cells. On a dense mesh the polygons of a cell are a patch across it, which
+  most rays crossing the cell pass by. Every non-empty node keeps the box of the polygons'
+  boxes below it (within its cell) and the same box without its largest polygon: the descent
+  enters a node only if the ray meets its box (the one without the polygon the ray leaves, if
+  that is the largest: rays from a floor skip the floor's cells), and a polygon of a leaf
+  reaches the culling tests only if the ray meets the polygon's own box (``_meets_box``).
+  Measured on a 70k-polygon scan: half the (ray, node) expansions, and 1 pair in 17 of those
+  tested before. The same slab test and slack as the cells', so no polygon the ray meets is
+  dropped: its hit point lies in its box as it lies in its cell. A group of rays is bounded in
   (ray, polygon) pairs: the memory does not grow with the polygon count. Uniqueness of pairs
   is by sorting and merging, never by hashing (numpy 2's ``np.unique`` hashes, many times
   slower). The descent's arrays are laid out a row per quantity (numpy is many times faster on
@@ -29,13 +38,14 @@ Why an octree, and this one:
 * The paper's tests a to d run through the one culling pipeline (culling.cull, with the brute
   force's error bounds), pair by pair (culling.ListedPairs) on the polygons of the visited
   cells, so the counters keep their meaning: ``tested`` counts the (ray, polygon) pairs the
-  octree let through (each pair once, even when the polygon sits in several cells the ray
-  crosses), and each test's rejections among them.
+  octree let through (its cells and boxes; each pair once, even when the polygon sits in
+  several cells the ray crosses), and each test's rejections among them.
 
 Exactness. The nearest hit is chosen among the candidates found with the same rule as the brute
 force (search.nearest_per_key: ties within the error bounds go to the lowest polygon index).
-Polygon boxes are padded by their rounding margin and the slab test has a slack, so a polygon
-the ray meets is always in a cell the ray is found to cross; a ray goes on while the cells
+Polygon boxes are padded by their rounding margin and the slab test has a slack (in t and, for
+the boxes, in space), so a polygon the ray meets is always in a cell the ray is found to cross
+and passes the box tests; a ray goes on while the cells
 ahead start within ``TIE_MARGIN`` (relative to the scene's size) of its best hit, so
 polygons that tie with the best hit are found too. Hence the same polygon as the brute force
 at every ray (test_13), and the same t to the bit: both take t from the same per-pair
@@ -61,7 +71,7 @@ LEAF_SIZE = 8  # a cell with more polygons than this is split (if splitting help
 MAX_DEPTH = 12  # levels below the root: cells of 1/4096 of the scene's size at most
 RAYS_PER_CHUNK = 1 << 14  # bounds the (ray, cell) and (ray, polygon) arrays of one batch
 TIE_MARGIN = 1e-7  # relative to the scene's size: how far past its best hit a ray looks on
-DESCENT_RAYS = 1 << 11  # rays per batch of the descent: its arrays stay in a core's cache
+DESCENT_RAYS = 1 << 13  # rays per descent batch (measured, crossed_cells); at most 2^15
 SPLIT_GROWTH = 2  # a node splits only if its children hold at most this many times its polygons
 FIRST_WAVE = 2  # leaves of every ray tested in the first wave; each next wave about doubles
 KEYS_PER_STEP = 1 << 21  # polygons in the leaves of one group of rays, at most about
@@ -101,7 +111,11 @@ class Octree:
         t0 = time.perf_counter()
         self.polygons = polygons
         self.P = len(polygons)
+        # (ray, polygon) keys: ray << _shift | polygon (_waves)
+        self._shift = max(1, (self.P - 1).bit_length())
+        self._mask = (1 << self._shift) - 1
         plo, phi = polygon_boxes(polygons)
+        self.box_rows = np.ascontiguousarray(np.concatenate([plo, phi], axis=1).T)
         root_lo, root_hi, self.scale = _root_cell(plo, phi)
         tree = _Builder(plo, phi, leaf_size, max_depth, split_growth)
         self.depth = tree.build(root_lo, root_hi)
@@ -122,6 +136,16 @@ class Octree:
         self.leaf_polys = np.concatenate(tree.leaf_polys)
         # A node is worth visiting when some polygon is below it.
         self.nonempty = _propagate_nonempty(self.first_child, self.leaf_count > 0, self.depth)
+        # per non-empty node, the box of the polygons' boxes below it, within its cell (rows as
+        # box_rows, a column per such node, ``node_box`` its column, -1 for an empty node): the
+        # descent enters a node only if the ray meets that box (_descend)
+        sizes = [len(fc) for fc in tree.first_child]
+        self.node_box, rows, self.node_big = _node_boxes(self, sizes, plo, phi)
+        # a column per box: the nodes' boxes, then the same without their largest polygon
+        # (``node_big``: a ray leaving that polygon, as from a floor, takes that one)
+        self.node_box_rows = np.ascontiguousarray(np.concatenate([rows[:6], rows[6:]], axis=1))
+        without_empty = (rows[6:9] > rows[9:12]).any(axis=0)
+        self.node_box_empty = np.concatenate([np.zeros(rows.shape[1], bool), without_empty])
         self.build_seconds = time.perf_counter() - t0
         self._mag = error_magnitude(polygons)  # the culling pipeline's, as the brute force's
 
@@ -139,23 +163,33 @@ class Octree:
 
     def crossed_cells(self, rays: Rays, ray, t_lo, t_hi):
         """The non-empty leaf cells that the stretch [t_lo, t_hi] of each ray of ``ray`` (indices
-        into ``rays``) crosses: (ray index, cell id, distance at which the ray enters the cell,
-        or t_lo if it starts inside) triples, in no particular order.
+        into ``rays``, increasing) crosses: (ray index, cell id, distance at which the ray
+        enters the cell, or t_lo if it starts inside) triples, sorted by ray, then distance,
+        then cell (the order in which ``_waves`` tests a ray's leaves).
 
-        In batches of ``DESCENT_RAYS`` rays, whose working arrays stay in a core's cache
-        (measured: 16,384 rays at once made the descent 1.5x slower on a 70k-polygon mesh).
+        In batches of ``DESCENT_RAYS`` rays (measured on a 70k-polygon mesh: 16,384 rays at
+        once made the descent 1.5x slower when every ray entered every cell it crossed, so
+        2048; since the boxes prune the cells (``node_box``) 8192 are 4 to 8% faster than
+        2048 over the whole traversal, 16,384 alike).
+        Each batch is sorted on its own (its rays follow the previous batch's), on the ray's
+        rank within the batch as a 16-bit key, which numpy sorts by radix: 2.7x faster than
+        one lexsort of the whole group (numpy 1.26).
         """
         parts = []
         for s in range(0, len(ray), DESCENT_RAYS):
             part = slice(s, s + DESCENT_RAYS)
-            parts.append(self._descend(rays, ray[part], t_lo[part], t_hi[part]))
+            local, cell, enter = self._descend(rays, ray[part], t_lo[part], t_hi[part])
+            order = np.lexsort((cell, enter, local.astype(np.int16)))
+            parts.append((ray[part][local[order]], cell[order], enter[order]))
         if not parts:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         return tuple(np.concatenate(v) for v in zip(*parts, strict=True))
 
     def _descend(self, rays: Rays, ray, t_lo, t_hi):
-        """crossed_cells for one batch. Breadth-first: per level, every (stretch, node) pair
-        crossing its node's cell is kept; a leaf's pair is an answer, an inner node's expands
+        """crossed_cells for one batch, unsorted, the rays by their rank in ``ray``.
+        Breadth-first: per level, every (stretch, node) pair crossing its node's cell and the
+        box of the polygons below it (``node_box``: on a dense mesh a patch across the cell,
+        which most rays pass by) is kept; a leaf's pair is an answer, an inner node's expands
         to those of its non-empty children that the stretch crosses (``_child_slabs``)."""
         o = rays.origin[ray]
         with np.errstate(divide="ignore"):
@@ -170,11 +204,13 @@ class Octree:
         # per ray, what _child_slabs needs, a row each: origin, 1 / direction, the stretch's
         # start and end widened by the slack, the slack
         per_ray = np.concatenate([o.T, inv.T, lo_b[None], hi_b[None], sl[None]])
+        box_ray = _box_rows_of_rays(o, inv, lo_b, hi_b, sl)
+        skip = rays.skip[ray]
         out_r, out_c, out_t = [], [], []
         while len(sel):
             fc = self.first_child[node]
             is_leaf = fc < 0
-            out_r.append(ray[sel[is_leaf]])
+            out_r.append(sel[is_leaf])
             out_c.append(node[is_leaf])
             out_t.append(enter[is_leaf])
             inner = ~is_leaf
@@ -183,8 +219,15 @@ class Octree:
                 break
             rows, octs, enter = self._child_slabs(node, np.take(per_ray, sel, axis=1))
             child = fc[rows] + octs
-            keep = self.nonempty[child]
+            col = self.node_box[child]
+            keep = np.nonzero(col >= 0)[0]  # the non-empty children
             sel, node, enter = sel[rows[keep]], child[keep], enter[keep]
+            col = col[keep]
+            # a ray never meets the polygon it leaves: the box without it, if it is ``big``
+            col = np.where(skip[sel] == self.node_big[col], col + len(self.node_big), col)
+            keep = _meets_boxes(box_ray, sel, self.node_box_rows, col)
+            keep &= ~self.node_box_empty[col]
+            sel, node, enter = sel[keep], node[keep], enter[keep]
         return np.concatenate(out_r), np.concatenate(out_c), np.concatenate(out_t)
 
     def _root_slab(self, o, inv):
@@ -261,6 +304,9 @@ class Octree:
         end = np.minimum(tf, rays.tmax)  # past it the ray is outside the root's cell
         start = np.maximum(tn, 0.0)
         active = np.nonzero((tn <= tf + slack) & (start <= end + slack))[0]
+        with np.errstate(divide="ignore"):
+            inv = 1.0 / rays.direction
+        ray_rows = _box_rows_of_rays(rays.origin, inv, start - slack, end + slack, slack)
         group = len(rays)  # rays per step: halved while a step's pairs exceed KEYS_PER_STEP
         s = 0
         while s < len(active):
@@ -269,49 +315,66 @@ class Octree:
             ri, cell, enter = self.crossed_cells(rays, part, start[part], end[part])
             if int(self.leaf_count[cell].sum()) > KEYS_PER_STEP:
                 group = max(1, group // 2)  # bounds the memory, whatever the polygon count
-            yield from self._waves(rays, ri, cell, enter, counters, stop)
+            yield from self._waves(rays, ray_rows, (ri, cell, enter), counters, stop)
 
-    def _waves(self, rays: Rays, ri, cell, enter, counters, stop):
+    def _waves(self, rays: Rays, ray_rows, leaves, counters, stop):
         """The culling tests on the polygons of the (ray, leaf) pairs, each ray's leaves in the
         order it enters them: the first ``FIRST_WAVE`` leaves of every ray, then twice as many,
         and so on, until ``stop`` or the last leaf. A polygon in several leaves of a ray is
-        tested once (``seen``)."""
-        order = np.lexsort((cell, enter, ri))  # cell: one order, whatever the descent's
-        ri, cell, enter = ri[order], cell[order], enter[order]
+        tested once (``seen``). The pairs come sorted (``crossed_cells``), so each ray's leaves
+        are one run (``head``, ``count``): a wave gathers its leaves from the runs of the rays
+        still going, and the rays that stop leave the short per-ray arrays (compaction), not
+        masks over every pair left. A (ray, polygon) key is ray << ``_shift`` | polygon, the
+        order of (ray, polygon), unpacked by a shift and a mask (an integer division by P cost
+        more than the sort of the keys). Only the pairs whose polygon's box the ray's segment
+        meets (``_meets_box``) are keys."""
+        ri, cell, enter = leaves
+        o_norm = np.linalg.norm(rays.origin, axis=1)  # cull's, once per group, not per call
         first = np.ones(len(ri), dtype=bool)
         np.not_equal(ri[1:], ri[:-1], out=first[1:])
         head = np.nonzero(first)[0]
-        rank = np.arange(len(ri)) - np.repeat(head, np.diff(np.append(head, len(ri))))
-        going = np.zeros(len(rays), dtype=bool)
+        count = np.diff(np.append(head, len(ri)))
+        going = ri[head]  # the rays still going, with the run of their leaves (head, count)
         seen = np.zeros(0, dtype=np.int64)  # sorted (ray, polygon) keys tested so far
-        hi = FIRST_WAVE
-        while len(ri):
-            now = rank < hi
-            keys = _sorted_unique(self._pair_keys(ri[now], cell[now]))
+        lo, hi = 0, FIRST_WAVE
+        while len(going):
+            n_now = np.minimum(count, hi) - lo  # >= 1: every going ray has a leaf at rank lo
+            at = np.repeat(head + lo - (np.cumsum(n_now) - n_now), n_now)
+            at += np.arange(len(at))
+            r, p = self._leaf_pairs(np.repeat(going, n_now), cell[at])
+            meets = self._meets_box(ray_rows, r, p)
+            keys = _sorted_unique((r[meets] << self._shift) | p[meets])
             keys, seen = _new_keys(keys, seen)
             for k in range(0, len(keys), PAIRS_PER_TEST):
-                pri, ppi = np.divmod(keys[k : k + PAIRS_PER_TEST], self.P)
+                part = keys[k : k + PAIRS_PER_TEST]
+                pri, ppi = part >> self._shift, part & self._mask
                 pairs = ListedPairs(rays, self.polygons, pri, ppi)
-                yield cull(rays, self.polygons, pairs, counters, self._mag)
-            later = ~now
-            ri, cell, enter, rank = ri[later], cell[later], enter[later], rank[later]
-            nxt = np.nonzero(rank == hi)[0]  # each going ray's next leaf
-            done = nxt[stop(ri[nxt], enter[nxt])]
-            going[:] = False
-            going[ri] = True
-            going[ri[done]] = False
-            if len(done):
-                keep = going[ri]
-                ri, cell, enter, rank = ri[keep], cell[keep], enter[keep], rank[keep]
-            seen = seen[going[seen // self.P]]  # forget the keys of rays that left
-            hi = 2 * hi + FIRST_WAVE
+                yield cull(rays, self.polygons, pairs, counters, self._mag, o_norm)
+            more = np.nonzero(count > hi)[0]  # the rays with a leaf at rank hi, their next
+            more = more[~stop(going[more], enter[head[more] + hi])]
+            if len(more) < len(going):
+                head, count, going = head[more], count[more], going[more]
+                alive = np.zeros(len(rays), dtype=bool)
+                alive[going] = True
+                seen = seen[alive[seen >> self._shift]]  # forget the keys of rays that left
+            lo, hi = hi, 2 * hi + FIRST_WAVE
 
-    def _pair_keys(self, ri, cell):
-        """ray * P + polygon for every polygon of every (ray, cell) pair."""
+    def _leaf_pairs(self, ri, cell):
+        """(ray, polygon) for every polygon of every (ray, cell) pair."""
         cnt = self.leaf_count[cell]
-        r = np.repeat(ri, cnt)
-        k = np.arange(len(r)) - np.repeat(np.cumsum(cnt) - cnt, cnt)
-        return r * self.P + self.leaf_polys[np.repeat(self.leaf_start[cell], cnt) + k]
+        # the position in leaf_polys: the leaf's start plus the rank within its run
+        at = np.repeat(self.leaf_start[cell] - (np.cumsum(cnt) - cnt), cnt)
+        at += np.arange(len(at))
+        return np.repeat(ri, cnt), self.leaf_polys[at]
+
+    def _meets_box(self, ray_rows, r, p):
+        """Whether the segment of ray ``r`` meets the padded box of polygon ``p`` (pairs;
+        ``_meets_boxes``). On a dense mesh a leaf's polygons are a patch across its cell, which
+        most rays crossing the cell pass by: measured on the 70k scan, 1 pair in 7 of those
+        listed passes, for a fraction of the culling tests' cost per pair. The hit point of a
+        polygon that culling.cull finds on the segment lies in its box, as it lies in a leaf
+        the ray crosses: the test drops no candidate."""
+        return _meets_boxes(ray_rows, r, self.box_rows, p)
 
     # ------------------------------------------------------------------ the search interface
 
@@ -477,6 +540,74 @@ class _Builder:
         return clo, chi
 
 
+def _node_boxes(tree, sizes, plo, phi):
+    """Per non-empty node, the box of the polygons' boxes (plo, phi) below it, clipped to its
+    cell, and the same box without the largest of those polygons (``big``, the largest box,
+    ties to the highest index): (column per node or -1 if empty, (12, columns) rows of low x,
+    y, z and high x, y, z of the box, then of the box without ``big`` (empty: low > high),
+    ``big`` per column). Level by level from the deepest (``sizes``: the nodes per level, in
+    id order): a leaf's from its polygons, an inner node's from its children's (a child holds
+    the node's ``big`` only if it is its own ``big`` too)."""
+    order = np.lexsort((np.arange(len(plo)), (phi - plo).sum(axis=1)))
+    rank = np.empty(len(plo), dtype=np.int64)
+    rank[order] = np.arange(len(plo))
+    col = np.full(len(tree.first_child), -1, dtype=np.int64)
+    parts, bigs, n_cols = [], [], 0
+    empty = np.array([[np.inf] * 3 + [-np.inf] * 3] * 2).reshape(12, 1)
+    below, below_big = empty, np.array([-1])  # the level below's, and a column for empty
+    ends = np.cumsum(sizes)
+    for end, size in zip(ends[::-1], sizes[::-1], strict=True):
+        ids = np.arange(end - size, end)
+        ids = ids[tree.nonempty[ids]]
+        rows, big = np.empty((12, len(ids))), np.empty(len(ids), dtype=np.int64)
+        inner = tree.first_child[ids] >= 0
+        rows[:, ~inner], big[~inner] = _leaf_boxes(tree, ids[~inner], plo, phi, (order, rank))
+        kids = col[tree.first_child[ids[inner]][:, None] + np.arange(8)]  # (inner, 8)
+        last = below.shape[1] - 1
+        kids = np.where(kids >= 0, kids - (n_cols - last), last)
+        kid_big = below_big[kids]
+        kid_rank = np.where(kid_big >= 0, rank[kid_big], -1)  # -1: an empty child
+        big[inner] = kid_big[np.arange(len(kids)), np.argmax(kid_rank, axis=1)]
+        got = below[:, kids]  # (12, inner, 8)
+        # without ``big``: a child's box without it where the child holds it, else its box
+        got[6:] = np.where(kid_big == big[inner][:, None], got[6:], got[:6])
+        rows[0:3, inner], rows[6:9, inner] = got[0:3].min(axis=2), got[6:9].min(axis=2)
+        rows[3:6, inner], rows[9:12, inner] = got[3:6].max(axis=2), got[9:12].max(axis=2)
+        col[ids] = n_cols + np.arange(len(ids))
+        n_cols += len(ids)
+        parts.append(rows)
+        bigs.append(big)
+        below = np.concatenate([rows, empty], axis=1)
+        below_big = np.append(big, -1)
+    return col, np.concatenate(parts, axis=1), np.concatenate(bigs)
+
+
+def _leaf_boxes(tree, leaves, plo, phi, ranked):
+    """_node_boxes for ``leaves`` (leaves with polygons, in node order: their runs of
+    leaf_polys follow each other; ``ranked``: the polygons in order of size, and their rank):
+    (12, leaves) rows, big per leaf. In blocks of leaves (bounded memory)."""
+    order, rank = ranked
+    out, big = np.empty((12, len(leaves))), np.empty(len(leaves), dtype=np.int64)
+    step = 1 << 16
+    for s in range(0, len(leaves), step):
+        part = leaves[s : s + step]
+        first = tree.leaf_start[part]
+        end = first[-1] + tree.leaf_count[part[-1]]
+        polys = tree.leaf_polys[first[0] : end]
+        at = first - first[0]
+        big[s : s + step] = order[np.maximum.reduceat(rank[polys], at)]
+        lo, hi = np.take(plo, polys, axis=0), np.take(phi, polys, axis=0)
+        for k, (a, b) in enumerate(((lo, hi), (lo, hi))):
+            if k:  # the box without ``big``
+                mine = polys == np.repeat(big[s : s + step], tree.leaf_count[part])
+                a[mine], b[mine] = np.inf, -np.inf
+            box_lo = np.minimum.reduceat(a, at, axis=0)
+            box_hi = np.maximum.reduceat(b, at, axis=0)
+            out[6 * k : 6 * k + 3, s : s + step] = np.maximum(box_lo, tree.lo[part]).T
+            out[6 * k + 3 : 6 * k + 6, s : s + step] = np.minimum(box_hi, tree.hi[part]).T
+    return out, big
+
+
 def _propagate_nonempty(first_child, nonempty, depth):
     """A node is non-empty when it is a leaf with polygons or has a non-empty child: one
     vectorized step per level, from the leaves up."""
@@ -514,3 +645,36 @@ def _sorted_isin(keys, sorted_set):
     at = np.searchsorted(sorted_set, keys)
     at = np.minimum(at, len(sorted_set) - 1)
     return sorted_set[at] == keys
+
+
+def _box_rows_of_rays(o, inv, lo_b, hi_b, sl):
+    """What _meets_boxes needs of each ray (origin ``o``, 1 / direction, the segment's start
+    and end widened by the slack ``sl``), a row per quantity: the origin plus and minus the
+    slack (a box's low side minus the first is its low side grown by the slack, relative to
+    the origin: one subtraction for both), 1 / direction, the start, the end plus the
+    slack."""
+    return np.concatenate([(o + sl[:, None]).T, (o - sl[:, None]).T, inv.T, [lo_b, hi_b + sl]])
+
+
+def _meets_boxes(ray_rows, r, box_rows, b):
+    """Whether the segment of ray ``r`` meets box ``b`` (pairs): the descent's slab test, with
+    its slack both in t and in space (each box grown by it). ``ray_rows`` is
+    _box_rows_of_rays' (a column per ray), ``box_rows`` the boxes' low x, y, z and high x, y,
+    z, a column per box. In slices of ``PAIRS_PER_TEST`` pairs, whose arrays stay in cache
+    (one slice of millions ran 2x slower)."""
+    meets = np.empty(len(r), dtype=bool)
+    for s in range(0, len(r), PAIRS_PER_TEST):
+        part = slice(s, s + PAIRS_PER_TEST)
+        R = np.take(ray_rows, r[part], axis=1)
+        B = np.take(box_rows, b[part], axis=1)
+        with np.errstate(invalid="ignore", over="ignore"):
+            B -= R[:6]
+            B[:3] *= R[6:9]
+            B[3:] *= R[6:9]
+        # nan (a ray in the plane of a side) stays out, as in _child_slabs: fmax / fmin skip it
+        lo = np.minimum(B[:3], B[3:])
+        hi = np.maximum(B[:3], B[3:])
+        tn = np.fmax(np.fmax(lo[0], lo[1]), np.fmax(lo[2], R[9]))
+        tf = np.fmin(np.fmin(hi[0], hi[1]), np.fmin(hi[2], R[10]))
+        meets[part] = tn <= tf
+    return meets
