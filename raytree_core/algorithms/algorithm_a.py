@@ -76,8 +76,11 @@ def visible_ids(ctx, margin=0):
     ``margin`` more each side."""
     with ctx.stats.phase("shooting_rays"):
         if ctx.pool is not None:
-            return ctx.pool.primary(ctx, ctx.rows(margin))
-        return visible_polygons(ctx.scene, ctx.stats, ctx.monitor, rows=ctx.rows(margin))
+            ids = ctx.pool.primary(ctx, ctx.rows(margin))
+        else:
+            ids = visible_polygons(ctx.scene, ctx.stats, ctx.monitor, rows=ctx.rows(margin))
+    ctx.search  # noqa: B018 (built now, if not yet: the ray trees that follow need it)
+    return ids
 
 
 def in_region(ctx, pix):

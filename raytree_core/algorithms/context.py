@@ -14,17 +14,40 @@ if TYPE_CHECKING:
     from .parallel import WorkerPool
 
 
+class Deferred:
+    """A search structure built at its first use (``get``), once, by ``build()``. The primary
+    visibility needs none: the worker processes find the visible polygons while the caller
+    builds it (parallel.py)."""
+
+    def __init__(self, build):
+        self.build, self.built = build, None
+
+    def get(self):
+        if self.built is None:
+            self.built = self.build()
+        return self.built
+
+    @property
+    def ready(self) -> bool:
+        return self.built is not None
+
+
+def built(search):
+    """The search itself: a Deferred's, built now if it is not yet."""
+    return search.get() if isinstance(search, Deferred) else search
+
+
 @dataclass
 class RenderContext:
-    """The scene, its search structure (accel: ``intersect(rays, counters)`` and
-    ``transmittance(rays, kt_of_polygon, counters)``), the render's statistics, its monitor
-    (progress and cancel), the worker processes (parallel.WorkerPool, or None: this process)
-    and the shading model, chosen once from ``scene.shading`` unless given.
+    """The scene, its search structure (``search``, from ``source``; accel: ``intersect(rays,
+    counters)`` and ``transmittance(rays, kt_of_polygon, counters)``), the render's statistics,
+    its monitor (progress and cancel), the worker processes (parallel.WorkerPool, or None: this
+    process) and the shading model, chosen once from ``scene.shading`` unless given.
 
     A worker process builds its own from the scene and search it received (parallel.py)."""
 
     scene: Scene
-    search: object  # accel.brute_force.BruteForce or accel.octree's search
+    source: object  # the search (accel.brute_force.BruteForce or accel.octree's), or a Deferred
     stats: RenderStats
     monitor: Monitor = field(default_factory=Monitor)
     pool: WorkerPool | None = None
@@ -36,6 +59,11 @@ class RenderContext:
     def __post_init__(self):
         if self.model is None:
             self.model = shading_model(self.scene)
+
+    @property
+    def search(self):
+        """The search structure, built at its first use when ``source`` is a Deferred."""
+        return built(self.source)
 
     def rows(self, margin=0):
         """The screen lines the render needs: the region's, ``margin`` more each side."""

@@ -47,6 +47,7 @@ Design:
 from __future__ import annotations
 
 import atexit
+import copy
 import ctypes
 import multiprocessing as mp
 import multiprocessing.spawn  # spawn's interpreter, put back after a start (WorkerPool.start)
@@ -59,15 +60,15 @@ import threading
 import time
 import types
 from collections import deque
-from multiprocessing.connection import wait
 
 import numpy as np
 
 from ..errors import WorkerError
 from ..geometry.rays import Rays
+from .context import Deferred, built
 
 POLL_SECONDS = 0.05  # how often cancel() is polled while the workers run
-TILES_PER_WORKER = 16
+TILES_PER_WORKER = 8  # (not more: tiles of 5.7k roots cost 7% more per root than 32k, 70k scan)
 MIN_TILE = 1024  # roots
 PRIMARY_SHARES_PER_WORKER = 4  # tasks of primary visibility per worker
 AHEAD = 2  # tasks handed to a worker at once while the caller works too
@@ -191,6 +192,60 @@ def start_without_main(process) -> None:
             sys.modules["__main__"] = saved
 
 
+# OpenBLAS's entry points, in numpy's wheels (1.26: openblas64_, 2.x: scipy_openblas64_) and in
+# a system OpenBLAS; a reference BLAS (Debian's numpy) has none and runs on one thread anyway.
+_BLAS_SETTERS = (
+    "openblas_set_num_threads64_",
+    "scipy_openblas_set_num_threads64_",
+    "openblas_set_num_threads",
+)
+
+
+def _loaded_openblas():
+    """(set, get) of the thread count of each OpenBLAS this process has loaded (Linux: from
+    /proc/self/maps; elsewhere none are found, and nothing changes)."""
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            paths = {line.split()[-1] for line in fh if "openblas" in line.lower()}
+    except OSError:
+        return []
+    found = []
+    for path in sorted(p for p in paths if os.path.isabs(p)):
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for name in _BLAS_SETTERS:
+            setter = getattr(lib, name, None)
+            getter = getattr(lib, name.replace("_set_", "_get_"), None)
+            if setter is not None and getter is not None:
+                found.append((setter, getter))
+                break
+    return found
+
+
+def blas_threads(n: int | None):
+    """Sets OpenBLAS's threads in this process to ``n`` (None: leaves them); returns the
+    previous counts, for ``restore_blas_threads``.
+
+    Why: OpenBLAS starts a thread per core and, after a matrix product, keeps it spinning for a
+    while. In one process that costs little (5 % more processor time than wall time on the
+    70k scan, the same wall time); with two processes on two cores, each one's spinning thread
+    takes the other's core: 2 workers on the 70k scan went from 2.25-2.6 s to 2.06 s with one
+    BLAS thread each. The workers (processes of their own) take 1 for good, the caller while
+    its pool runs."""
+    libs = _loaded_openblas() if n is not None else []
+    before = [(setter, int(getter())) for setter, getter in libs]
+    for setter, _ in before:
+        setter(int(n))
+    return before
+
+
+def restore_blas_threads(before) -> None:
+    for setter, count in before:
+        setter(count)
+
+
 def _quiet_child(parent_pid: int) -> None:
     """A worker's first act: Ctrl-C ignored, and death with its caller.
 
@@ -249,7 +304,8 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
 BEAT = (-1, "beat", None)
 
 
-SCENE, RELEASE = "scene", "release"  # messages to a worker: (SCENE, scene, search), (RELEASE,)
+# Messages to a worker besides tasks: (SCENE, scene, search or None), (SEARCH, search), (RELEASE,)
+SCENE, SEARCH, RELEASE = "scene", "search", "release"
 
 
 def _heartbeat(send) -> None:
@@ -264,11 +320,13 @@ def _heartbeat(send) -> None:
 
 
 def _worker(conn, parent_pid: int) -> None:
-    """A worker's life: a render's scene and search (SCENE), then its tasks (task_id, kind,
-    args), then RELEASE (the scene dropped: the worker waits, idle and silent, for the next
-    render's scene) or None (or a closed pipe) to leave. It leaves with os._exit: nothing to
-    flush, and no interpreter teardown for the caller to wait for."""
+    """A worker's life: a render's scene and search (SCENE; the search may come later, in
+    SEARCH, before the first task that needs it), then its tasks (task_id, kind, args), then
+    RELEASE (the scene dropped: the worker waits, idle and silent, for the next render's
+    scene) or None (or a closed pipe) to leave. It leaves with os._exit: nothing to flush,
+    and no interpreter teardown for the caller to wait for."""
     _quiet_child(parent_pid)
+    blas_threads(1)  # (the caller's own process is the other core's: see blas_threads)
     lock = threading.Lock()
     holding = threading.Event()  # a render's scene is held: only then the heartbeat beats
 
@@ -286,6 +344,8 @@ def _worker(conn, parent_pid: int) -> None:
                 (_, scene, search), model = message, None
                 holding.set()
                 send(BEAT)  # ready: the caller hands tasks only to a worker that holds the scene
+            elif message[0] == SEARCH:  # (built by the caller while this worker had tasks)
+                search = _attached(message[1], scene)
             elif message[0] == RELEASE:  # idle until the next SCENE: silent, holding nothing
                 scene = search = model = None
                 holding.clear()
@@ -294,6 +354,19 @@ def _worker(conn, parent_pid: int) -> None:
     except (EOFError, OSError):  # the caller closed the pipe or died: leave, quietly
         pass
     os._exit(0)
+
+
+def _detached(search):
+    """The search without its polygons, which the worker has already (its scene's): half the
+    bytes through the pipe, and one copy of them in the worker (``_attached``)."""
+    search = copy.copy(search)
+    search.polygons = None
+    return search
+
+
+def _attached(search, scene):
+    search.polygons = scene.polygons
+    return search
 
 
 _FAILED = object()
@@ -329,14 +402,14 @@ def no_progress_seconds() -> float:
 # ---------------------------------------------------------------- standby workers
 
 # Idle worker processes kept between renders (WorkerPool(keep=True).park, warm_up): each as
-# (interpreter, process, pipe, sender), holding no scene. They die with this process (daemon
+# (interpreter, process, pipe, link), holding no scene. They die with this process (daemon
 # processes, PR_SET_PDEATHSIG) and are stopped by stop_standby() or at exit.
 _STANDBY: list = []
 _STANDBY_LOCK = threading.Lock()
 
 
 def _spawn_worker(exe: str):
-    """A new worker process on interpreter ``exe``: (process, pipe, sender). spawn's
+    """A new worker process on interpreter ``exe``: (process, pipe, link). spawn's
     interpreter is a global of multiprocessing: put back afterwards, so that a worker
     interpreter chosen here (RAYTREE_PYTHON) never starts anyone else's processes (a Dask
     LocalCluster's, say)."""
@@ -346,18 +419,18 @@ def _spawn_worker(exe: str):
     try:
         parent, child = ctx.Pipe()
         process = ctx.Process(target=_worker, args=(child, os.getpid()), daemon=True)
-        sender = _Sender(parent)
+        link = _Link(parent)
         try:
             start_without_main(process)
         except BaseException:
-            sender.stop()
+            link.stop()
             parent.close()
             raise
         finally:
             child.close()
     finally:
         mp.spawn.set_executable(previous)
-    return process, parent, sender
+    return process, parent, link
 
 
 def _take_standby(exe: str, n: int) -> list:
@@ -369,10 +442,11 @@ def _take_standby(exe: str, n: int) -> list:
             if entry[0] != exe or len(taken) == n:
                 continue
             _STANDBY.remove(entry)
-            (taken if entry[1].is_alive() and entry[3].failed is None else dead).append(entry[1:])
-    for process, conn, sender in dead:
+            alive = entry[1].is_alive() and entry[3].failed is None and entry[3].closed is None
+            (taken if alive else dead).append(entry[1:])
+    for process, conn, link in dead:
         process.join(timeout=1)
-        sender.stop()
+        link.stop()
         conn.close()
     return taken
 
@@ -401,13 +475,17 @@ def start_early(scene, workers: int) -> set[int]:
     pixels or EARLY_POLYGONS polygons: seconds of work), the worker processes start now, as
     standby workers, so that Python and numpy load in them while the caller builds the
     octree and finds the first visible polygons. The pids of the processes started."""
-    cam = scene.camera
-    big = cam.width * cam.height >= EARLY_PIXELS or len(scene.polygons) >= EARLY_POLYGONS
-    if workers < 2 or not big:
+    if workers < 2 or not _big(scene):
         return set()
     before = _standby_pids()
     warm_up(workers)
     return _standby_pids() - before
+
+
+def _big(scene) -> bool:
+    """A render of seconds at least: EARLY_PIXELS pixels or EARLY_POLYGONS polygons."""
+    cam = scene.camera
+    return cam.width * cam.height >= EARLY_PIXELS or len(scene.polygons) >= EARLY_POLYGONS
 
 
 def _standby_pids() -> set[int]:
@@ -425,12 +503,12 @@ def stop_standby(pids=None) -> None:
         _stop(*(list(x) for x in zip(*entries, strict=True)))
 
 
-def _stop(procs, conns, senders, polite: bool = True) -> None:
+def _stop(procs, conns, links, polite: bool = True) -> None:
     """Stops worker processes: told to stop (``polite``), then SIGKILL for any still there
     (SIGTERM stays pending on a stopped process; SIGKILL does not)."""
     if polite:
-        for sender in senders:
-            sender.put(None)
+        for link in links:
+            link.put(None)
     started = [p for p in procs if p.pid is not None]
     deadline = time.monotonic() + (STOP_SECONDS if polite else 0.0)
     for p in started:
@@ -440,8 +518,8 @@ def _stop(procs, conns, senders, polite: bool = True) -> None:
             p.kill()
     for p in started:
         p.join(timeout=5)
-    for sender in senders:
-        sender.stop()
+    for link in links:
+        link.stop()
     for conn in conns:
         conn.close()
 
@@ -539,18 +617,30 @@ def _cut(n: int, size: int, workers: int) -> list[tuple[int, int]]:
     return head + [(s, min(n, s + small)) for s in range(n - tail, n, small)]
 
 
-class _Sender:
-    """Sends on one worker's pipe from a thread of its own. A send blocks while the pipe is
-    full (a task waits there while the worker finishes the one before, and a stopped worker
-    never empties its pipe): the caller's loop, and the other workers' sends, must go on
-    meanwhile."""
+# Set by any link's receiving thread when a message arrives: the caller's loop waits on it.
+_ARRIVED = threading.Event()
+
+
+class _Link:
+    """One worker's pipe, sent on and read from threads of its own.
+
+    A send blocks while the pipe is full (a task waits there while the worker finishes the one
+    before, and a stopped worker never empties its pipe): the caller's loop, and the other
+    workers' sends, must go on meanwhile. A read must not wait for the caller either: a
+    tile's result (tens to hundreds of kB) is larger than the pipe's buffer, so a worker whose
+    answer nobody reads stands still until the caller has finished its own tile. So every
+    message is read at once into ``inbox`` (``closed`` says why reading stopped: the worker
+    died or the pipe was closed)."""
 
     def __init__(self, conn):
         self.conn = conn
         self.failed: BaseException | None = None
+        self.closed: BaseException | None = None
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.thread = threading.Thread(target=self._loop, daemon=True)
         self.thread.start()
+        threading.Thread(target=self._read, daemon=True).start()
 
     def put(self, message) -> None:
         self.queue.put((message,))
@@ -563,6 +653,25 @@ class _Sender:
                 self.conn.send(item[0])
             except Exception as exc:  # a closed pipe, or something that does not pickle
                 self.failed = exc
+
+    def _read(self) -> None:
+        while True:
+            try:
+                message = self.conn.recv()
+            except (EOFError, OSError) as exc:  # the worker died, or the pipe was closed
+                self.closed = exc
+                _ARRIVED.set()
+                return
+            self.inbox.put(message)
+            _ARRIVED.set()
+
+    def poll(self) -> bool:
+        """A message is waiting; EOFError once none is and reading has stopped."""
+        if not self.inbox.empty():
+            return True
+        if self.closed is not None:
+            raise EOFError(f"the pipe ended: {self.closed!r}")
+        return False
 
     def stop(self) -> None:
         self.queue.put(None)
@@ -590,8 +699,10 @@ class WorkerPool(TilePool):
         self.timeout = no_progress_seconds()
         self.procs, self.conns = [], []
         self.ready: set[int] = set()  # workers heard from at least once
-        self.senders: list[_Sender] = []
+        self.links: list[_Link] = []
         self.started = False
+        self.search_sent = False
+        self.blas = None  # the caller's BLAS threads before its pool ran (blas_threads)
         self.caller_shares = True  # the caller takes tasks once the processes run, too
 
     def __exit__(self, exc_type, *exc):
@@ -617,14 +728,32 @@ class WorkerPool(TilePool):
             return
         self.started = True
         self.caller_shares = GAIN_SECONDS > 0
+        self.blas = blas_threads(1)
+        self._take()
+
+    def preload(self) -> None:
+        """Before a job's first task: standby workers enough for the pool take the scene of a
+        big render (start_early's size) now, while the caller times its first task; whether
+        they get tasks is still the start rule's (``_run``)."""
+        if self.procs or self.started or GAIN_SECONDS <= 0 or not _big(self.scene):
+            return
+        if standby_workers(python_executable()) >= self._processes():
+            self._take()
+
+    def _take(self) -> None:
+        """The processes (standby ones first, then new ones), each sent the scene, once."""
+        if self.procs:
+            return
         try:
             exe = python_executable()
-            for process, conn, sender in _take_standby(exe, self._processes()):
-                self._adopt(process, conn, sender)
+            for process, conn, link in _take_standby(exe, self._processes()):
+                self._adopt(process, conn, link)
             while len(self.procs) < self._processes():
                 self._adopt(*_spawn_worker(exe))
-            for sender in self.senders:
-                sender.put((SCENE, self.scene, self.search))
+            search = self.search.built if isinstance(self.search, Deferred) else self.search
+            self.search_sent = search is not None
+            for link in self.links:
+                link.put((SCENE, self.scene, search))
         except OSError as exc:  # e.g. the interpreter exited at once: the pipe broke
             self.close()
             raise WorkerError(
@@ -634,34 +763,41 @@ class WorkerPool(TilePool):
             self.close()
             raise
 
-    def _adopt(self, process, conn, sender) -> None:
+    def _restore_blas(self) -> None:
+        if self.blas is not None:
+            restore_blas_threads(self.blas)
+            self.blas = None
+
+    def _adopt(self, process, conn, link) -> None:
         self.procs.append(process)
         self.conns.append(conn)
-        self.senders.append(sender)
+        self.links.append(link)
 
     def park(self) -> None:
         """After a render that ended well: each process is told to drop the scene (RELEASE)
         and waits, idle, as a standby worker for the next render (of any scene, with the same
         interpreter). Nothing is waited for: a process still starting (importing numpy) is
         parked too, and its pipe keeps the order (RELEASE, then the next render's scene)."""
+        self._restore_blas()
         exe = python_executable()
         kept, stop = [], []
-        for entry in zip(self.procs, self.conns, self.senders, strict=True):
+        for entry in zip(self.procs, self.conns, self.links, strict=True):
             alive = entry[0].is_alive() and entry[2].failed is None
             (kept if alive else stop).append(entry)
             if alive:
                 entry[2].put((RELEASE,))
         if stop:
             _stop(*(list(x) for x in zip(*stop, strict=True)), polite=False)
-        self.procs, self.conns, self.senders = [], [], []
+        self.procs, self.conns, self.links = [], [], []
         self.ready = set()
         with _STANDBY_LOCK:
             _STANDBY.extend((exe, *entry) for entry in kept)
 
     def close(self, polite: bool = True) -> None:
         """Stops every worker of the pool; none is left (``_stop``)."""
-        _stop(self.procs, self.conns, self.senders, polite)
-        self.procs, self.conns, self.senders = [], [], []
+        self._restore_blas()
+        _stop(self.procs, self.conns, self.links, polite)
+        self.procs, self.conns, self.links = [], [], []
         self.ready = set()
 
     def _run(self, tasks, store, ctx, fraction, phase, after=0.0):
@@ -677,6 +813,7 @@ class WorkerPool(TilePool):
         none waits for its next one."""
         run = _Run(self, tasks, store, ctx, fraction, phase)
         run.after = after
+        self.preload()
         try:
             while run.done < len(tasks):
                 ctx.monitor.check()
@@ -686,15 +823,35 @@ class WorkerPool(TilePool):
                     run.local(run.pending.popleft())
                 elif not self.started:
                     self.start()
+                    self._send_search(run)
                     continue
                 else:
-                    wait([*self.conns, *(p.sentinel for p in self.procs)], timeout=POLL_SECONDS)
+                    _ARRIVED.wait(POLL_SECONDS)  # (a worker's death is seen in _listen)
+                _ARRIVED.clear()  # (before _listen reads: a later message sets it again)
                 if self.started:
                     self._listen(run)
         except BaseException:
             self.close(polite=False)
             raise
-        ctx.stats.extra["worker_processes"] = len(self.procs)
+        ctx.stats.extra["worker_processes"] = len(self.procs) if self.started else 0
+
+    def _send_search(self, run) -> None:
+        """A search still to be built (render.py's Deferred) is built now, once every process
+        has tasks to do (a task waits in the pipe of one still starting), and sent after them:
+        the primary visibility needs none, so the processes find visible polygons meanwhile."""
+        if self.search_sent:
+            return
+        pending = isinstance(self.search, Deferred) and not self.search.ready
+        share = -(-len(run.pending) * len(self.procs) // (len(self.procs) + 1))  # theirs
+        for w in range(len(self.procs) if pending else 0):  # (tasks needing none: primary)
+            while run.pending and len(run.busy[w]) < max(AHEAD, share // len(self.procs)):
+                k = run.pending.popleft()
+                run.busy[w].append(k)
+                self.links[w].put((k, *run.tasks[k]))
+        detached = _detached(built(self.search))
+        for link in self.links:
+            link.put((SEARCH, detached))
+        self.search_sent = True
 
     def _caller_works(self, run) -> bool:
         if GAIN_SECONDS <= 0:  # every task on the workers (the tests use it)
@@ -719,20 +876,20 @@ class WorkerPool(TilePool):
             while run.pending and len(run.busy[w]) < ahead:
                 k = run.pending.popleft()
                 run.busy[w].append(k)
-                self.senders[w].put((k, *run.tasks[k]))
+                self.links[w].put((k, *run.tasks[k]))
 
     def _listen(self, run) -> None:
         now = time.monotonic()
         # Silence counts only while this loop runs: a caller that was itself stopped
         # (Ctrl-Z, then fg) must not blame its workers for the time it was away.
         dt, run.last = min(now - run.last, 1.0), now
-        for w, (conn, proc) in enumerate(zip(self.conns, self.procs, strict=True)):
+        for w, proc in enumerate(self.procs):
             heard = False
-            while self._poll(w, conn):
-                message = self._recv(w, conn)
+            while self._poll(w):
+                message = self.links[w].inbox.get_nowait()
                 heard = True
                 run.answer(w, message)
-            if self.senders[w].failed is not None or not proc.is_alive():
+            if self.links[w].failed is not None or not proc.is_alive():
                 raise self._died(w)
             run.silent[w] = 0.0 if heard else run.silent[w] + dt
             if heard:
@@ -747,16 +904,10 @@ class WorkerPool(TilePool):
                     f"sets the limit, {self.timeout:g} s)"
                 )
 
-    def _poll(self, w, conn) -> bool:
+    def _poll(self, w) -> bool:
         try:
-            return conn.poll()
-        except (EOFError, OSError):
-            raise self._died(w) from None
-
-    def _recv(self, w, conn):
-        try:
-            return conn.recv()
-        except (EOFError, OSError):  # closed, or reset by a dying worker
+            return self.links[w].poll()
+        except EOFError:  # closed, or reset by a dying worker
             raise self._died(w) from None
 
     def _died(self, w: int) -> WorkerError:
@@ -764,7 +915,7 @@ class WorkerPool(TilePool):
         p.join(timeout=1)
         code = p.exitcode
         if code is None:  # alive, but its pipe failed
-            why = self.senders[w].failed if w < len(self.senders) else None
+            why = self.links[w].failed if w < len(self.links) else None
             return WorkerError(f"worker process {w + 1} (pid {p.pid}) cannot be reached: {why}")
         how = f"killed by signal {-code}" if code < 0 else f"exit code {code}"
         return WorkerError(f"worker process {w + 1} (pid {p.pid}) died while rendering ({how})")
@@ -791,7 +942,8 @@ class _Run:
         t0 = time.thread_time()
         kind, args = self.tasks[k]
         pool, ctx = self.pool, self.ctx
-        result, counts, _ = run_task(pool.scene, pool.search, kind, args, ctx.model, ctx.monitor)
+        search = None if kind == "primary" else built(pool.search)  # (primary needs none)
+        result, counts, _ = run_task(pool.scene, search, kind, args, ctx.model, ctx.monitor)
         self.local_seconds += time.thread_time() - t0
         self.finish(k, result, counts)
 

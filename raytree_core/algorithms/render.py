@@ -12,7 +12,7 @@ from ..accel import MIN_POLYGONS, make_search
 from ..accel.brute_force import BruteForce
 from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
-from .context import RenderContext
+from .context import Deferred, RenderContext, built
 from .limits import check_memory, check_workers
 from .stats import Monitor, RenderStats
 from .table import NAMES, with_search
@@ -92,13 +92,15 @@ def _render(
     """render() once the arguments are checked; ``how``: (mesh, workers, keep_workers)."""
     mesh, workers, keep_workers = how
     stats = RenderStats(scene, algorithm)
-    search = SEARCHES[spec.search](scene.polygons, octree_min_polygons)
-    stats.extra["search"] = search.name
-    if hasattr(search, "info"):
-        stats.extra["octree"] = search.info()
+    # Built after the primary visibility, which needs none (the worker processes find visible
+    # polygons while the caller builds it): the same search, so the same image.
+    search = Deferred(lambda: SEARCHES[spec.search](scene.polygons, octree_min_polygons))
     stats.extra["workers"] = int(workers)
     ctx = RenderContext(scene, search, stats, Monitor(progress, cancel), region=region)
     image, ids = _run(ctx, spec, mesh, (workers, keep_workers), scheduler, options)
+    stats.extra["search"] = ctx.search.name
+    if hasattr(ctx.search, "info"):
+        stats.extra["octree"] = ctx.search.info()
     _blank_outside_region(ctx, image, ids)
     ctx.monitor.progress(1.0, "done")
     return _result(ctx, image, ids)
@@ -109,7 +111,7 @@ def _run(ctx, spec, mesh, workers, scheduler, options):
     how many, and whether to keep them) or a Dask cluster if asked."""
     if workers[0] == 1 and scheduler is None:
         return BASES[spec.base](ctx, spec, mesh, options)
-    with _open_pool(ctx.scene, ctx.search, workers, scheduler) as pool:
+    with _open_pool(ctx.scene, ctx.source, workers, scheduler) as pool:
         ctx.pool = pool
         return BASES[spec.base](ctx, spec, mesh, options)
 
@@ -137,7 +139,7 @@ def _open_pool(scene, search, workers, scheduler):
     if scheduler is not None:
         from .cluster import DaskPool
 
-        return DaskPool(scene, search, scheduler)
+        return DaskPool(scene, built(search), scheduler)  # (sent once, built first)
     from .parallel import WorkerPool
 
     count, keep = workers

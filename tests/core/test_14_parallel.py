@@ -262,7 +262,10 @@ def test_12_a_stopped_worker_is_reported_and_killed(monkeypatch, on_workers):
     pool, ctx, scene = _pool_and_ctx(BruteForce, sample("room_mirror.json", 64, 48))
     eye, d, poly, t = _roots(scene)
     pool.trace(ctx, eye, d[:64], poly[:64], t[:64])
-    assert pool.conns[1].poll(30)  # the second worker has started: its heartbeat is there
+    deadline = time.monotonic() + 30
+    while pool.links[1].inbox.empty() and time.monotonic() < deadline:
+        time.sleep(0.01)  # the second worker has started: its heartbeat is there
+    assert not pool.links[1].inbox.empty()
     os.kill(pool.procs[1].pid, signal.SIGSTOP)  # as `kill -STOP`: it will never answer
     try:
         with pytest.raises(WorkerError, match=r"worker process 2 \(pid \d+\) made no progress"):
@@ -385,4 +388,34 @@ def test_19_processes_started_early_never_outlive_a_render_that_does_not_keep_th
     np.testing.assert_array_equal(two.image, one.image)
     assert two.stats["worker_processes"] == (1 if gain < 1 else 0)
     assert parallel.standby_workers() == 0
+    assert mp.active_children() == []
+
+
+def test_20_a_search_built_after_the_scene_was_sent_reaches_the_workers_before_their_tiles(
+    monkeypatch,
+):
+    # The scene goes to standby workers before the search exists (preload; render.py builds
+    # the search after the primary visibility): tiles of ray trees handed out later must find
+    # the search in the worker, whichever phase starts the pool.
+    from raytree_core.algorithms.context import Deferred
+
+    monkeypatch.setattr(parallel, "EARLY_PIXELS", 1)
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", 1e-9)
+    monkeypatch.setattr(parallel, "MIN_TILE", 16)
+    scene = load_scene(sample("room_mirror.json", 40, 30))
+    search = Deferred(lambda: BruteForce(scene.polygons))
+    try:
+        parallel.warm_up(2)
+        pool = WorkerPool(scene, search, 2)
+        pool.preload()
+        assert len(pool.procs) == 1 and not pool.started  # the scene sent, no task yet
+        ctx = RenderContext(scene, search, RenderStats(scene, "A"))
+        with pool:
+            colour, _ = pool.trace(ctx, *_roots(scene))
+        assert ctx.stats.extra["worker_processes"] == 1
+        local = RenderContext(scene, BruteForce(scene.polygons), RenderStats(scene, "A"))
+        expected, _ = parallel.run_task(scene, local.search, "trace", _roots(scene))[0]
+        np.testing.assert_array_equal(colour, expected)
+    finally:
+        parallel.stop_standby()
     assert mp.active_children() == []
