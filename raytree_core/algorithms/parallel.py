@@ -717,7 +717,7 @@ class WorkerPool(TilePool):
     def gain_seconds(self) -> float:
         """The start rule's threshold: GAIN_SECONDS for processes still to be started, the
         much smaller STANDBY_GAIN_SECONDS when standby workers wait (only the scene to send)."""
-        waiting = standby_workers(python_executable())
+        waiting = len(self.procs) + standby_workers(python_executable())  # (preload's too)
         standby = waiting >= self._processes()
         return min(GAIN_SECONDS, STANDBY_GAIN_SECONDS) if standby else GAIN_SECONDS
 

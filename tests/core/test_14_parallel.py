@@ -419,3 +419,20 @@ def test_20_a_search_built_after_the_scene_was_sent_reaches_the_workers_before_t
     finally:
         parallel.stop_standby()
     assert mp.active_children() == []
+
+
+def test_21_standby_workers_that_took_the_scene_early_still_count_as_standby(monkeypatch):
+    # A big render's standby workers take its scene before its first task (preload): the start
+    # rule must still see them as waiting (its small threshold), not as processes to start.
+    monkeypatch.setattr(parallel, "EARLY_PIXELS", 1)
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", 1e9)  # processes to start: never worth it
+    monkeypatch.setattr(parallel, "STANDBY_GAIN_SECONDS", 1e-9)  # waiting ones: always
+    spec = sample("room_mirror.json", 40, 30)
+    try:
+        parallel.warm_up(2)
+        two = render(spec, "A", workers=2, keep_workers=True)
+        assert two.stats["worker_processes"] == 1
+        np.testing.assert_array_equal(two.image, render(spec, "A").image)
+    finally:
+        parallel.stop_standby()
+    assert mp.active_children() == []
