@@ -555,22 +555,35 @@ F12_SCRIPT = os.path.join(ROOT, "scripts", "bench_f12.py")
 
 def bench_blender(quick, log=_quiet):
     """F12 (bpy.ops.render.render through the RayTree engine, bpy 5 in-process) at 1920x1080
-    on the default cube, with 1 and 2 workers, each in a fresh Blender (bpy) process,
+    on the default cube (A), with 1 and 2 workers, each in a fresh Blender (bpy) process,
     alternately: Workers set, then F12 at once and F12_PRESSES - 1 more times, as an artist
     would (the first F12 of a session, then the later ones, whose worker waits as a standby
-    worker). The best of each; timed from F12 to its end, the image's handoff included."""
+    worker). The best of each; timed from F12 to its end, the image's handoff included. Then
+    the same cube with a Subdivision Surface of SUBDIVIDED levels, with C (``subdivided``)."""
+    out = _f12_race(quick, 0)
+    if "error" not in out:
+        out["subdivided"] = _f12_race(quick, SUBDIVIDED)
+    log(f"blender: {out}")
+    return out
+
+
+def _f12_race(quick, levels):
     w, h = (960, 540) if quick else (1920, 1080)
     runs = {1: [], 2: []}
     argv = [F12_SCRIPT, str(w), str(h)]
     for _ in range(1 if quick else 2):
         for k in (1, 2):
-            runs[k].append(_child(sys.executable, None, [*argv, str(k), str(F12_PRESSES)]))
+            more = [str(k), str(F12_PRESSES), str(levels)]
+            runs[k].append(_child(sys.executable, None, [*argv, *more]))
     one, two = (report.best(runs[k], "seconds") for k in (1, 2))
     if one is None or two is None:
         return {"error": next(r["error"] for r in runs[1] + runs[2] if "error" in r)}
     first = [min(r["first_seconds"] for r in runs[k]) for k in (1, 2)]
-    out = {
-        "scene": f"default cube, A, F12 at {w}x{h}",
+    faces = 6 * 4**levels
+    return {
+        "scene": f"default cube, A, F12 at {w}x{h}"
+        if not levels
+        else f"default cube subdivided {levels} times ({faces:,} faces), C, F12 at {w}x{h}",
         "one_worker_seconds": one["seconds"],
         "two_workers_seconds": two["seconds"],
         "speedup": round(one["seconds"] / two["seconds"], 3),
@@ -579,10 +592,9 @@ def bench_blender(quick, log=_quiet):
         "same_pixels": one["digest"] == two["digest"],
         "worker_processes": two["worker_processes"],
     }
-    log(f"blender: {out}")
-    return out
 
 
+SUBDIVIDED = 6  # levels of the heavier F12: 24,576 faces
 F12_PRESSES = 4  # per Blender process: the first F12 of a session, and three more
 
 

@@ -411,8 +411,9 @@ def _dense_lines(res) -> list[str]:
 
 def _workers_lines(res) -> list[str]:
     lines = ["", "## Worker processes", ""]
-    for key, label in (("workers", "core"), ("blender", "F12 (bpy)")):
-        w = res.get(key)
+    f12 = res.get("blender") or {}
+    rows = (("core", res.get("workers")), ("F12 (bpy)", f12), ("F12 (bpy)", f12.get("subdivided")))
+    for label, w in rows:
         if not w:
             continue
         if "error" in w:
