@@ -3,10 +3,12 @@ CLI ``--scheduler tcp://HOST:8786``.
 
 The tasks are the local workers' (parallel.TilePool: the bands of primary visibility, then the
 tiles of ray-tree roots), run by the same function (parallel.run_task), so the image is the
-single-process one, bit for bit. The scene and its search (the octree, built once here) are
-sent to every Dask worker once (``Client.scatter(broadcast=True)``); a task carries only its
-rays. The cluster's workers must import this same raytree_core (and numpy): install the
-project on each machine, or start the workers with PYTHONPATH pointing at a checkout.
+single-process one, bit for bit. The scene is sent to every Dask worker once
+(``Client.scatter(broadcast=True)``); its search (the octree, built once here) follows without
+the polygons, built while the workers run the primary visibility, which needs none (as the
+local workers do); a task carries only its rays. The cluster's workers must import this same
+raytree_core (and numpy): install the project on each machine, or start the workers with
+PYTHONPATH pointing at a checkout.
 
 Dask is imported only here, and only when a scheduler is asked for: the core needs numpy and
 the standard library alone. What Dask does itself: a worker that dies has its tasks run
@@ -18,15 +20,19 @@ render's futures and releases the scattered scene.
 from __future__ import annotations
 
 from ..errors import WorkerError
-from .parallel import POLL_SECONDS, TilePool, _merge, run_task
+from .context import Deferred, built
+from .parallel import POLL_SECONDS, TilePool, _attached, _detached, _merge, run_task
 
 CONNECT_SECONDS = 10  # how long to try reaching the scheduler
 _CACHE: dict = {}  # in a Dask worker: the shading model of the scene it holds
 
 
-def run_remote(data, kind, args):
-    """parallel.run_task in a Dask worker; the shading model is chosen once per scene there."""
-    scene, search = data
+def run_remote(scene, search, kind, args):
+    """parallel.run_task in a Dask worker; the shading model is chosen once per scene there.
+    ``search`` arrives without its polygons (parallel._detached: the worker holds them with the
+    scene), or None for the primary visibility, which needs none."""
+    if search is not None and search.polygons is None:
+        _attached(search, scene)
     cached = _CACHE.get("model")
     model = cached[1] if cached is not None and cached[0] is scene else None
     result, counts, model = run_task(scene, search, kind, args, model)
@@ -50,25 +56,35 @@ class DaskPool(TilePool):
 
     def __init__(self, scene, search, address: str):
         distributed = _dask()
-        self.scene, self.address = scene, address
+        self.scene, self.search, self.address = scene, search, address
         self.futures = []
+        self.search_data = None
         try:
             self.client = distributed.Client(address, timeout=CONNECT_SECONDS)
         except (OSError, TimeoutError, ValueError) as exc:
             raise WorkerError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
         try:
             self.workers = max(1, len(self.client.scheduler_info()["workers"]))
-            self.data = self.client.scatter((scene, search), broadcast=True, hash=False)
+            self.data = self.client.scatter(scene, broadcast=True, hash=False)
         except BaseException:
             self.client.close()
             raise
+
+    def _search(self):
+        """The search on every Dask worker (scattered once, without its polygons), built here
+        first if it is not yet: while the workers find the visible polygons, which need none."""
+        if self.search_data is None:
+            detached = _detached(built(self.search))
+            self.search_data = self.client.scatter(detached, broadcast=True, hash=False)
+        return self.search_data
 
     def close(self) -> None:
         client = getattr(self, "client", None)
         if client is None:
             return
         try:
-            client.cancel([*self.futures, self.data])
+            sent = [d for d in (self.data, self.search_data) if d is not None]
+            client.cancel([*self.futures, *sent])
         finally:
             client.close()
             self.client, self.futures = None, []
@@ -78,8 +94,11 @@ class DaskPool(TilePool):
         submit = self.client.submit
         index = {}
         for k, (kind, args) in enumerate(tasks):
-            index[submit(run_remote, self.data, kind, args, pure=False)] = k
+            search = None if kind == "primary" else self._search()
+            index[submit(run_remote, self.data, search, kind, args, pure=False)] = k
         self.futures = list(index)
+        if isinstance(self.search, Deferred):
+            self._search()  # (built and sent while the workers run this job's tasks)
         remaining, done = set(index), 0
         f0, f1 = fraction
         while remaining:

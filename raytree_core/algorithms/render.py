@@ -12,7 +12,7 @@ from ..accel import MIN_POLYGONS, make_search
 from ..accel.brute_force import BruteForce
 from ..geometry.scene import Scene, load_scene
 from .algorithm_a import render_a
-from .context import Deferred, RenderContext, built
+from .context import Deferred, RenderContext
 from .limits import check_memory, check_workers
 from .stats import Monitor, RenderStats
 from .table import NAMES, with_search
@@ -139,7 +139,7 @@ def _open_pool(scene, search, workers, scheduler):
     if scheduler is not None:
         from .cluster import DaskPool
 
-        return DaskPool(scene, built(search), scheduler)  # (sent once, built first)
+        return DaskPool(scene, search, scheduler)
     from .parallel import WorkerPool
 
     count, keep = workers
