@@ -527,8 +527,9 @@ def bench_workers(quick, log=_quiet):
 def bench_dask(quick, log=_quiet):
     """A 2-worker Dask LocalCluster (started first: a cluster's workers are already running)
     against 2 local workers on the workers section's render, as ``--workers 2`` has them.
-    The cluster's workers run without Dask's statistical profiler (docs/performance.md says
-    how to start a cluster so)."""
+    The cluster's workers run without Dask's statistical profiler and with glibc's memory
+    thresholds of a render worker (DASK_CONFIG; docs/performance.md says how to start a
+    cluster so)."""
     try:
         import dask
         from dask.distributed import LocalCluster
@@ -545,8 +546,16 @@ def bench_dask(quick, log=_quiet):
 
 
 # Dask's statistical profiler samples every thread's stack every 10 ms (the GIL taken each
-# time): a render's tasks are numpy work whose profile nobody reads.
-DASK_CONFIG = {"distributed.worker.profile.enabled": False}
+# time): a render's tasks are numpy work whose profile nobody reads. And Dask's nanny starts
+# its workers with MALLOC_TRIM_THRESHOLD_=65536, which also freezes glibc's mmap threshold at
+# 128 kB: every numpy temporary larger than that is mapped and unmapped, its pages faulted in
+# anew each time (tasks ran twice as long as in a local worker: 11.5k-root tiles of the 70k scan
+# 0.41-0.52 s against 0.2 s). The render's workers keep their memory instead (docs/performance.md).
+DASK_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 1 << 30,
+    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 1 << 25,
+}
 
 
 # The F12 child is a script of its own: the core never imports bpy, not even in a string.
