@@ -844,10 +844,7 @@ class WorkerPool(TilePool):
         pending = isinstance(self.search, Deferred) and not self.search.ready
         share = -(-len(run.pending) * len(self.procs) // (len(self.procs) + 1))  # theirs
         for w in range(len(self.procs) if pending else 0):  # (tasks needing none: primary)
-            while run.pending and len(run.busy[w]) < max(AHEAD, share // len(self.procs)):
-                k = run.pending.popleft()
-                run.busy[w].append(k)
-                self.links[w].put((k, *run.tasks[k]))
+            self._give(run, w, max(AHEAD, share // len(self.procs)))
         detached = _detached(built(self.search))
         for link in self.links:
             link.put((SEARCH, detached))
@@ -873,10 +870,14 @@ class WorkerPool(TilePool):
         for w in range(len(self.procs)):
             if self.caller_shares and w not in self.ready:
                 continue
-            while run.pending and len(run.busy[w]) < ahead:
-                k = run.pending.popleft()
-                run.busy[w].append(k)
-                self.links[w].put((k, *run.tasks[k]))
+            self._give(run, w, ahead)
+
+    def _give(self, run, w: int, up_to: int) -> None:
+        """Tasks for worker ``w`` until it holds ``up_to`` (or none are left)."""
+        while run.pending and len(run.busy[w]) < up_to:
+            k = run.pending.popleft()
+            run.busy[w].append(k)
+            self.links[w].put((k, *run.tasks[k]))
 
     def _listen(self, run) -> None:
         now = time.monotonic()
