@@ -24,19 +24,20 @@ from .context import Deferred, built
 from .parallel import POLL_SECONDS, TilePool, _attached, _detached, _merge, run_task
 
 CONNECT_SECONDS = 10  # how long to try reaching the scheduler
-_CACHE: dict = {}  # in a Dask worker: the shading model of the scene it holds
+_CACHE: dict = {}  # in a Dask worker: the shading model and run_task's memo of its scene
 
 
 def run_remote(scene, search, kind, args):
-    """parallel.run_task in a Dask worker; the shading model is chosen once per scene there.
+    """parallel.run_task in a Dask worker; the shading model is chosen once per scene there
+    (and the memo kept for it).
     ``search`` arrives without its polygons (parallel._detached: the worker holds them with the
     scene), or None for the primary visibility, which needs none."""
     if search is not None and search.polygons is None:
         _attached(search, scene)
     cached = _CACHE.get("model")
-    model = cached[1] if cached is not None and cached[0] is scene else None
-    result, counts, model = run_task(scene, search, kind, args, model)
-    _CACHE["model"] = (scene, model)
+    model, memo = cached[1:] if cached is not None and cached[0] is scene else (None, {})
+    result, counts, model = run_task(scene, search, kind, args, model, memo=memo)
+    _CACHE["model"] = (scene, model, memo)
     return result, counts
 
 

@@ -68,13 +68,13 @@ from ..geometry.rays import Rays
 from .context import Deferred, built
 
 POLL_SECONDS = 0.05  # how often cancel() is polled while the workers run
-TILES_PER_WORKER = 8  # (not more: tiles of 5.7k roots cost 7% more per root than 32k, 70k scan)
+TILES_PER_WORKER = 4  # the first tiles: a 4 x workers-th of the roots each (at most a chunk)
 MIN_TILE = 1024  # roots
 PRIMARY_SHARES_PER_WORKER = 4  # tasks of primary visibility per worker
 AHEAD = 2  # tasks handed to a worker at once while the caller works too
 PRIMARY_AFTER = 3.0  # ray trees per primary visibility, at least (3.8 cube 1080p, 16 scan 70k C)
-TAIL_SPLIT = 4  # the last tiles (TAIL_TILES per worker) are this many times smaller
-TAIL_TILES = 2
+TAIL_SPLIT = 8  # the last tiles are down to this many times smaller (_cut)
+GUIDED = 2  # a tile is at most this many times fewer roots per process than are left (_cut)
 HEARTBEAT_SECONDS = 0.5  # a worker tells the caller it runs, this often
 NO_PROGRESS_SECONDS = 60.0  # silence after which a worker is declared stuck (env overrides)
 START_SECONDS = 60.0  # the watchdog's limit for a worker never heard from yet
@@ -264,7 +264,7 @@ def _quiet_child(parent_pid: int) -> None:
         os._exit(0)
 
 
-def run_task(scene, search, kind, args, model=None, monitor=None):
+def run_task(scene, search, kind, args, model=None, monitor=None, memo=None):
     """One task, in whichever process runs it (a local worker, a Dask worker or the caller):
     ("trace", (origin, direction, poly, t)) gives the colours and signatures of a tile of
     roots (raytree.trace); ("pixels", (pix, poly)) those of the primary rays of pixels;
@@ -272,10 +272,12 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
     (primary.visible_polygons; only the screen lines ``rows`` of a render region, or all for
     None) as (pixels, polygon). Returns (result, counts, model): the task's ray and culling
     counts, and the shading model to reuse next time. The caller's own tasks pass its
-    ``monitor``, so that a cancel is heard within them too."""
+    ``monitor``, so that a cancel is heard within them too. ``memo``: a dict that the process
+    keeps for the render's scene, across its tasks (the primary visibility's screen set-up,
+    computed once however many shares of bands it gets)."""
     from .algorithm_a import pixel_roots
     from .context import RenderContext
-    from .primary import PAIR_BUDGET, visible_polygons
+    from .primary import PAIR_BUDGET, screen_setup, visible_polygons
     from .raytree import trace
     from .stats import Monitor, RenderStats
 
@@ -292,7 +294,10 @@ def run_task(scene, search, kind, args, model=None, monitor=None):
         k, K, rows = args
         # Bands of a K-th of primary.PAIR_BUDGET, so that every one of the K shares has some.
         budget = max(1, PAIR_BUDGET // K)
-        ids = visible_polygons(scene, ctx.stats, monitor, (k, K), rows, budget).ravel()
+        if memo is not None and "screen" not in memo:
+            memo["screen"] = screen_setup(scene)
+        setup = memo["screen"] if memo is not None else None
+        ids = visible_polygons(scene, ctx.stats, monitor, (k, K), rows, budget, setup).ravel()
         pix = np.flatnonzero(ids >= 0)  # (only the pixels found: a share is a few bands)
         result = (pix, ids[pix])
     s = ctx.stats
@@ -339,17 +344,19 @@ def _worker(conn, parent_pid: int) -> None:
     threading.Thread(target=_heartbeat, args=(send,), daemon=True).start()
     try:
         scene = search = model = None
+        memo: dict = {}  # (run_task's, for the scene held)
         while (message := conn.recv()) is not None:
             if message[0] == SCENE:
-                (_, scene, search), model = message, None
+                (_, scene, search), model, memo = message, None, {}
                 holding.set()
                 send(BEAT)  # ready: the caller hands tasks only to a worker that holds the scene
             elif message[0] == SEARCH:  # (built by the caller while this worker had tasks)
                 search = _attached(message[1], scene)
             elif message[0] == RELEASE:  # idle until the next SCENE: silent, holding nothing
                 scene = search = model = None
+                memo = {}
                 holding.clear()
-            elif (model := _task(send, scene, search, message, model)) is _FAILED:
+            elif (model := _task(send, scene, search, message, model, memo)) is _FAILED:
                 break
     except (EOFError, OSError):  # the caller closed the pipe or died: leave, quietly
         pass
@@ -372,12 +379,12 @@ def _attached(search, scene):
 _FAILED = object()
 
 
-def _task(send, scene, search, message, model):
+def _task(send, scene, search, message, model, memo):
     """Runs one task and sends its result; the shading model to reuse next, or _FAILED after
     a failure (sent back so that the caller can name it; the worker then leaves)."""
     task_id, kind, args = message
     try:
-        result, counts, model = run_task(scene, search, kind, args, model)
+        result, counts, model = run_task(scene, search, kind, args, model, memo=memo)
     except Exception as exc:
         send((task_id, "error", f"{type(exc).__name__}: {exc}"))
         return _FAILED
@@ -608,13 +615,18 @@ class TilePool:
 
 
 def _cut(n: int, size: int, workers: int) -> list[tuple[int, int]]:
-    """Tiles (start, end) of ``n`` roots: ``size`` each, but the last TAIL_TILES x ``workers``
-    tiles' worth cut TAIL_SPLIT times finer, so that the processes finish close together
-    (the tail's imbalance is a small tile, not a big one). Any cut gives the same image."""
-    tail = min(n, TAIL_TILES * workers * size)
+    """Tiles (start, end) of ``n`` roots, guided: each a GUIDED x ``workers``-th of the roots
+    not yet cut, at most ``size`` and at least ``size // TAIL_SPLIT``, so that the last tiles,
+    handed to whichever process is free, are small (the processes finish close together) and
+    only those are (a small tile costs more per root: 2.9k roots 1.3x 32k's, 70k scan). Any
+    cut gives the same image."""
     small = max(1, size // TAIL_SPLIT)
-    head = [(s, min(n - tail, s + size)) for s in range(0, n - tail, size)]
-    return head + [(s, min(n, s + small)) for s in range(n - tail, n, small)]
+    tiles, s = [], 0
+    while s < n:
+        e = min(n, s + min(size, max(small, -(-(n - s) // (GUIDED * workers)))))
+        tiles.append((s, e))
+        s = e
+    return tiles
 
 
 # Set by any link's receiving thread when a message arrives: the caller's loop waits on it.
@@ -704,6 +716,7 @@ class WorkerPool(TilePool):
         self.search_sent = False
         self.blas = None  # the caller's BLAS threads before its pool ran (blas_threads)
         self.caller_shares = True  # the caller takes tasks once the processes run, too
+        self.memo: dict = {}  # the caller's run_task memo, for this render's scene
 
     def __exit__(self, exc_type, *exc):
         if exc_type is None and self.keep:
@@ -944,7 +957,9 @@ class _Run:
         kind, args = self.tasks[k]
         pool, ctx = self.pool, self.ctx
         search = None if kind == "primary" else built(pool.search)  # (primary needs none)
-        result, counts, _ = run_task(pool.scene, search, kind, args, ctx.model, ctx.monitor)
+        result, counts, _ = run_task(
+            pool.scene, search, kind, args, ctx.model, ctx.monitor, pool.memo
+        )
         self.local_seconds += time.thread_time() - t0
         self.finish(k, result, counts)
 

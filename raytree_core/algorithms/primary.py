@@ -18,6 +18,8 @@ comparison.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from ..accel.brute_force import nearest_per_key
@@ -59,21 +61,30 @@ def plane_depth(scene, d, poly):
         return np.einsum("ij,ij->i", normal, oc) / nd
 
 
-def visible_polygons(scene, stats=None, monitor=None, band_share=None, rows=None, budget=None):
-    """Polygon seen at each pixel's centre: int64 (H, W) internal index, -1 where none.
+@dataclass
+class Screen:
+    """What every band of ``visible_polygons`` needs, from the scene and its camera alone: the
+    polygons' screen envelopes (rows r0..r1, columns c0 and their count), the candidate pairs
+    per screen line, the projected vertices, the distance formula and the paper's order. A
+    process that finds the visible polygons of several shares of the bands computes it once
+    (parallel.run_task's ``memo``): for each of eight shares it cost as much again as the
+    shares' bands on a 70k-polygon mesh at 640x480."""
 
-    ``band_share = (k, K)`` computes only the bands of screen lines numbered k, k + K, ... (the
-    other pixels stay -1): K worker processes (parallel.py) share the image this way. Every band
-    is computed alone, so the shares put together are the whole image's result, bit for bit.
-    ``rows = (y0, y1)`` likewise computes only the bands that hold some of those lines.
-    ``budget``: a band's pairs (PAIR_BUDGET by default; the workers ask for smaller bands).
-    """
+    r0: np.ndarray
+    r1: np.ndarray
+    c0: np.ndarray
+    cols: np.ndarray
+    has: np.ndarray
+    per_row: np.ndarray
+    front: np.ndarray
+    screen: np.ndarray
+    depth: _Depth
+    rank: np.ndarray | None
+
+
+def screen_setup(scene) -> Screen:
     cam, polys = scene.camera, scene.polygons
-    H, W = cam.height, cam.width
-    ids = np.full(H * W, -1, dtype=np.int64)
     P = len(polys)
-    if P == 0:
-        return ids.reshape(H, W)
     r0, r1, c0, c1 = cam.envelopes(polys)
     cols = np.maximum(c1 - c0 + 1, 0)
     has = r1 >= r0
@@ -83,17 +94,39 @@ def visible_polygons(scene, stats=None, monitor=None, band_share=None, rows=None
         rank = np.empty(P, dtype=np.int64)
         rank[np.argsort(dist, kind="stable")] = np.arange(P)
     # Pairs per screen line, to cut the image into bands of bounded work.
+    H = cam.height
     per_row = np.zeros(H + 1, dtype=np.int64)
     np.add.at(per_row, r0[has], cols[has])
     np.add.at(per_row, r1[has] + 1, -cols[has])
     per_row = np.cumsum(per_row[:H])
-    bands = _runs(per_row, budget or PAIR_BUDGET)
+    front, screen = cam.screen_vertices(polys)
+    return Screen(r0, r1, c0, cols, has, per_row, front, screen, _Depth(scene, front), rank)
+
+
+def visible_polygons(
+    scene, stats=None, monitor=None, band_share=None, rows=None, budget=None, setup=None
+):
+    """Polygon seen at each pixel's centre: int64 (H, W) internal index, -1 where none.
+
+    ``band_share = (k, K)`` computes only the bands of screen lines numbered k, k + K, ... (the
+    other pixels stay -1): K worker processes (parallel.py) share the image this way. Every band
+    is computed alone, so the shares put together are the whole image's result, bit for bit.
+    ``rows = (y0, y1)`` likewise computes only the bands that hold some of those lines.
+    ``budget``: a band's pairs (PAIR_BUDGET by default; the workers ask for smaller bands).
+    ``setup``: the scene's ``screen_setup``, when the caller keeps it from an earlier share.
+    """
+    cam = scene.camera
+    H, W = cam.height, cam.width
+    ids = np.full(H * W, -1, dtype=np.int64)
+    if len(scene.polygons) == 0:
+        return ids.reshape(H, W)
+    sc = setup or screen_setup(scene)
+    r0, r1, has = sc.r0, sc.r1, sc.has
+    bands = _runs(sc.per_row, budget or PAIR_BUDGET)
     if band_share is not None:
         bands = bands[band_share[0] :: band_share[1]]
     if rows is not None:
         bands = [(y0, y1) for y0, y1 in bands if y0 < rows[1] and y1 > rows[0]]
-    front, screen = cam.screen_vertices(polys)
-    depth = _Depth(scene, front)
     tested = 0
     for y0, y1 in bands:  # a band of screen lines [y0, y1)
         if monitor is not None:
@@ -104,14 +137,14 @@ def visible_polygons(scene, stats=None, monitor=None, band_share=None, rows=None
         br0 = np.maximum(r0[in_band], y0)
         br1 = np.minimum(r1[in_band], y1 - 1)
         n_rows = br1 - br0 + 1
-        counts = n_rows * cols[in_band]
+        counts = n_rows * sc.cols[in_band]
         tested += int(counts.sum())
         for g0, g1 in _runs(counts, PAIR_BUDGET):
             group = in_band[g0:g1]
             spans, pairs = _inside_pairs(
-                scene, screen, front, group, br0[g0:g1], n_rows[g0:g1], c0, cols
+                scene, sc.screen, sc.front, group, br0[g0:g1], n_rows[g0:g1], sc.c0, sc.cols
             )
-            _merge(ids, spans, pairs, depth, rank, (y0 * W, y1 * W))
+            _merge(ids, spans, pairs, sc.depth, sc.rank, (y0 * W, y1 * W))
     if stats is not None:
         stats.count("primary_candidate_tests", tested)
     return ids.reshape(H, W)

@@ -486,6 +486,12 @@ def compare_runs(fns, repeats):
     return [min(t) for t in times], results
 
 
+# Rounds of the workers' and Dask's races, alternating, the best of each kept: one process's
+# time on this shared 2-core VM moves by a third from one render to the next (3.5-4.9 s, the
+# same render, minutes apart), so two rounds drew ratios from 1.3x to 1.9x.
+RACE_ROUNDS = 4
+
+
 def _race(quick, *variants: dict):
     """C on the 70k scan with each of the render options ``variants``, in turn, the best wall
     time of each (two processes share the work: processor time would not show it); (common
@@ -493,8 +499,8 @@ def _race(quick, *variants: dict):
     w, h = _size(quick)
     scene, _ = scan_scene(70000, w, h)
     fns = [functools.partial(_wall, scene, "C", **options) for options in variants]
-    seconds, results = compare_runs(fns, 1 if quick else 2)
-    common = {"scene": f"70k scan, C, {w}x{h}"}
+    seconds, results = compare_runs(fns, 1 if quick else RACE_ROUNDS)
+    common = {"scene": f"70k scan, C, {w}x{h}", "rounds": 1 if quick else RACE_ROUNDS}
     common["same_pixels"] = all(_same(results[0], r) for r in results[1:])
     common["same_rays"] = all(results[0].stats["rays"] == r.stats["rays"] for r in results[1:])
     return common, seconds, results[-1].stats

@@ -436,3 +436,31 @@ def test_21_standby_workers_that_took_the_scene_early_still_count_as_standby(mon
     finally:
         parallel.stop_standby()
     assert mp.active_children() == []
+
+
+def test_22_a_process_sets_the_screen_up_once_for_all_its_shares_of_bands(monkeypatch):
+    # The 40 walls of test_02 in 8 shares of bands run in one process with one memo: the
+    # screen set-up (every polygon projected) is made once, not once per share, and the shares
+    # put together are the whole image's visible polygons, bit for bit.
+    from raytree_core.algorithms import primary
+
+    walls = [
+        quad(f"w{i}", [(-60, y, -60), (60, y, -60), (60, y, 60), (-60, y, 60)])
+        for i, y in enumerate(np.linspace(5, 9, 40))
+    ]
+    spec = scene(walls, [material()], [point_light((0, 2, 0))], eye=(0, 0, 0), look_at=(0, 1, 0))
+    spec["camera"]["width"], spec["camera"]["height"] = 200, 160
+    sc = load_scene(spec)
+    made = []
+    real = primary.screen_setup
+    monkeypatch.setattr(primary, "screen_setup", lambda s: made.append(1) or real(s))
+    whole = primary.visible_polygons(sc).ravel()
+    assert len(made) == 1
+    ids, memo, K = np.full(whole.shape, -1), {}, 8
+    for k in range(K):
+        (pix, poly), _, _ = parallel.run_task(sc, None, "primary", (k, K, None), memo=memo)
+        assert (ids[pix] == -1).all()  # a pixel is in one share only
+        ids[pix] = poly
+    assert len(made) == 2  # once for the whole image, once for the eight shares
+    np.testing.assert_array_equal(ids, whole)
+    assert (whole == 0).all()

@@ -179,7 +179,7 @@ def redirect_stdout_to_null():
     return redirect_stdout(io.StringIO())
 
 
-def test_09_tiles_cover_the_roots_once_and_the_tail_is_finer():
+def test_09_tiles_cover_the_roots_once_and_shrink_towards_the_end():
     for n, size, workers in [(10_000, 700, 2), (100, 700, 2), (4096, 1024, 3), (1, 1, 2)]:
         tiles = parallel._cut(n, size, workers)
         assert tiles[0][0] == 0 and tiles[-1][1] == n
@@ -188,6 +188,13 @@ def test_09_tiles_cover_the_roots_once_and_the_tail_is_finer():
         assert max(e - s for s, e in tiles) <= size
     tiles = parallel._cut(10_000, 700, 2)
     assert tiles[-1][1] - tiles[-1][0] < 700 // 2  # the last tiles are small ones
+    # Guided: a tile is never more than a (GUIDED x workers)-th of what is left (rounded up),
+    # unless it is the smallest tile, so the tiles shrink towards the end, never grow.
+    sizes = [e - s for s, e in tiles]
+    assert sizes == sorted(sizes, reverse=True)
+    small = 700 // parallel.TAIL_SPLIT
+    for s, e in tiles:
+        assert e - s <= max(small, -(-(10_000 - s) // (parallel.GUIDED * 2)))
 
 
 def test_10_two_workers_are_the_caller_and_one_process_with_the_same_pixels(monkeypatch):
