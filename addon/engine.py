@@ -60,7 +60,9 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
         for text in warnings:
             self.report({"WARNING"}, f"RayTree: {text}")
         search = "octree" if settings.octree_search else None
-        self._announce(core_scene, algorithm, mesh, settings.workers, search)
+        scheduler = settings.scheduler.strip() or None
+        workers = 1 if scheduler else settings.workers
+        self._announce(core_scene, algorithm, mesh, workers, search)
 
         def progress(fraction, phase):
             self.update_progress(fraction)
@@ -73,9 +75,10 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
                 mesh,
                 progress,
                 self.test_break,
-                settings.workers,
+                workers,
                 region,
                 search,
+                scheduler,
             )
         except core.RenderCancelled:
             LAST["status"] = "cancelled"
@@ -86,6 +89,10 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
             return
         if not self._write_result(result, region):
             return
+        # The render's own warnings, after the scene's (a Dask cluster's slow memory settings).
+        for text in result.stats.get("warnings", [])[len(core_scene.warnings) :]:
+            self.report({"WARNING"}, f"RayTree: {text}")
+            warnings.append(text)
         rays, seconds = total_rays(result.stats), total_seconds(result.stats)
         self.update_stats("", f"Algorithm {label} | {rays:,} rays | {seconds:.2f} s")
         LAST.update(status="ok", scene=data, result=result, warnings=warnings, label=label)
@@ -149,7 +156,10 @@ class RayTreeRenderEngine(bpy.types.RenderEngine):
     def __del__(self):
         # The viewport's job is cancelled with the engine Blender frees (shading changed, the
         # area closed); a Blender whose RenderEngine has a __del__ of its own gets it called.
-        state = getattr(self, "_view_state", None)
+        try:
+            state = getattr(self, "_view_state", None)
+        except ReferenceError:  # Blender freed the engine first (its Python object outlived it)
+            return
         if state is not None:
             state.free()
         parent = getattr(super(), "__del__", None)

@@ -127,6 +127,13 @@ class RayTreeSceneSettings(bpy.types.PropertyGroup):
         "set and stay, idle, between renders",
         update=warm_up_workers,
     )
+    scheduler: StringProperty(
+        name="Dask Scheduler",
+        default="",
+        description="Address of a Dask scheduler (tcp://HOST:8786): F12 and the panel's "
+        "renders run their tasks on that cluster's workers instead of local worker processes, "
+        "with the same image (docs/performance.md says how to start one); empty: this machine",
+    )
     area_samples: IntProperty(
         name="Area Samples",
         default=1,

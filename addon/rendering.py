@@ -39,13 +39,23 @@ def prepare(depsgraph, warnings):
 
 
 def run_core(
-    scene, algorithm, mesh, progress=None, cancel=None, workers=1, region=None, search=None
+    scene,
+    algorithm,
+    mesh,
+    progress=None,
+    cancel=None,
+    workers=1,
+    region=None,
+    search=None,
+    scheduler=None,
 ):
     """core.render with RayTree's cancel flag and progress hooks; the algorithm as the enum
     identifier ('A', 'B', 'B_ADAPTIVE'). ``workers`` > 1 renders on that many worker
     processes (plain Python processes: the core never needs bpy, algorithms/parallel.py).
     ``region`` (row0, row1, col0, col1), e.g. border_region's, renders only those pixels;
-    ``search`` ("octree": the setting "Octree for A and B") replaces the algorithm's own."""
+    ``search`` ("octree": the setting "Octree for A and B") replaces the algorithm's own;
+    ``scheduler`` (the setting "Dask Scheduler", a Dask scheduler's address) runs the render's
+    tasks on that cluster instead of local workers (core.render's ``scheduler``)."""
 
     def on_progress(fraction, phase):
         if progress is not None:
@@ -57,7 +67,9 @@ def run_core(
         return CANCEL.is_set() or (cancel is not None and bool(cancel()))
 
     kwargs = {"progress": on_progress, "cancel": should_cancel}
-    if int(workers) > 1:
+    if scheduler:
+        kwargs["scheduler"] = scheduler
+    elif int(workers) > 1:
         # Kept between renders: the next F12 takes them, started, instead of waiting for
         # their Python and numpy (parallel.py's standby workers).
         kwargs["workers"], kwargs["keep_workers"] = int(workers), True

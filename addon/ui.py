@@ -43,7 +43,10 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         row = col.row()
         row.active = s.shading == "CALIBRATED"
         row.prop(s, "area_samples")
-        col.prop(s, "workers")
+        row = col.row()
+        row.active = not s.scheduler.strip()  # (a cluster's workers replace the local ones)
+        row.prop(s, "workers")
+        col.prop(s, "scheduler")
         col.prop(s, "octree_search")
         _world_rows(col, s, context.scene)
         col.prop(s, "emission_lights")

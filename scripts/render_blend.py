@@ -1,7 +1,8 @@
 """Render a .blend with the RayTree add-on, headless, with the core's command-line flags.
 
     python scripts/render_blend.py --blender /usr/bin/blender scene.blend --algorithm B \
-        --mesh 4 --out out.png [--workers 2] [--stats stats.json] [--aov-polygon ids.npy]
+        --mesh 4 --out out.png [--workers 2 | --scheduler tcp://HOST:8786] [--stats stats.json]
+        [--aov-polygon ids.npy]
     python scripts/render_blend.py scene.blend --algorithm B --mesh 4 --out out.png   # bpy module
     blender -b --python scripts/render_blend.py -- scene.blend --out out.png   # the script opens it
     blender -b scene.blend --python scripts/render_blend.py -- --out out.png   # Blender opens it
@@ -56,6 +57,9 @@ def parse(argv):
     p.add_argument("--algorithm", "-a", default="A", help="A, B, B-adaptive (the core's names)")
     p.add_argument("--mesh", "-n", type=int, default=4, help="mesh size n of Algorithm B")
     p.add_argument("--workers", "-j", type=int, default=1, help="worker processes (>= 1)")
+    p.add_argument(
+        "--scheduler", default="", help="a Dask scheduler's address (tcp://HOST:8786) to render on"
+    )
     p.add_argument("--out", "-o", required=True, help="image: .png or .npy")
     p.add_argument("--stats", help="write the render's statistics as JSON")
     p.add_argument("--aov-polygon", help="write the polygon id seen at each pixel (.npy)")
@@ -114,6 +118,7 @@ def render(args, blend):
         scene.raytree.algorithm = ENUM_ALGORITHM[args.algorithm]
         scene.raytree.mesh = args.mesh
         scene.raytree.workers = args.workers
+        scene.raytree.scheduler = args.scheduler
         try:
             bpy.ops.render.render()
         except RuntimeError as exc:  # Blender 5 raises the engine's ERROR report; LAST has it

@@ -19,11 +19,16 @@ render's futures and releases the scattered scene.
 
 from __future__ import annotations
 
+import os
+
 from ..errors import WorkerError
 from .context import Deferred, built
 from .parallel import POLL_SECONDS, TilePool, _attached, _detached, _merge, run_task
 
 CONNECT_SECONDS = 10  # how long to try reaching the scheduler
+# glibc's mmap threshold below which numpy's temporaries (a tile's arrays: hundreds of kB to
+# megabytes) are mapped and unmapped, their pages faulted in anew, at every allocation.
+MMAP_THRESHOLD_AT_LEAST = 1 << 22
 _CACHE: dict = {}  # in a Dask worker: the shading model and run_task's memo of its scene
 
 
@@ -39,6 +44,38 @@ def run_remote(scene, search, kind, args):
     result, counts, model = run_task(scene, search, kind, args, model, memo=memo)
     _CACHE["model"] = (scene, model, memo)
     return result, counts
+
+
+def _malloc_settings() -> dict:
+    """In a Dask worker: the glibc settings its process was started with (its environment)."""
+    return {k: os.environ.get(k) for k in ("MALLOC_TRIM_THRESHOLD_", "MALLOC_MMAP_THRESHOLD_")}
+
+
+def slow_memory_warning(settings: dict) -> str | None:
+    """One line naming the Dask workers (``settings``: address -> _malloc_settings) whose
+    glibc maps every numpy temporary anew, or None. Setting MALLOC_TRIM_THRESHOLD_, as Dask's
+    nanny does (65536), also freezes glibc's mmap threshold at 128 kB unless
+    MALLOC_MMAP_THRESHOLD_ sets it: the render's tasks then ran twice as long as on a local
+    worker (docs/performance.md, "A cluster: Dask")."""
+
+    def slow(env):
+        if env.get("MALLOC_TRIM_THRESHOLD_") is None:
+            return False
+        try:
+            return int(env.get("MALLOC_MMAP_THRESHOLD_") or 0) < MMAP_THRESHOLD_AT_LEAST
+        except ValueError:
+            return True
+
+    names = sorted(address for address, env in settings.items() if slow(env))
+    if not names:
+        return None
+    shown = ", ".join(names[:2]) + (f" and {len(names) - 2} more" if len(names) > 2 else "")
+    return (
+        f"Dask worker(s) {shown}: MALLOC_TRIM_THRESHOLD_ is set without a "
+        f"MALLOC_MMAP_THRESHOLD_ of {MMAP_THRESHOLD_AT_LEAST >> 20} MB or more (Dask's own "
+        "default), so glibc maps every numpy temporary anew: RayTree's tasks run about twice as "
+        "long there; docs/performance.md (A cluster: Dask) gives the settings to start them with"
+    )
 
 
 def _dask():
@@ -66,6 +103,7 @@ class DaskPool(TilePool):
             raise WorkerError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
         try:
             self.workers = max(1, len(self.client.scheduler_info()["workers"]))
+            self.warning = slow_memory_warning(self.client.run(_malloc_settings))
             self.data = self.client.scatter(scene, broadcast=True, hash=False)
         except BaseException:
             self.client.close()
@@ -127,3 +165,5 @@ class DaskPool(TilePool):
         self.futures = []
         ctx.stats.extra["cluster_workers"] = self.workers
         ctx.stats.extra["scheduler"] = self.address
+        if self.warning is not None:
+            ctx.stats.extra["warnings"] = [self.warning]

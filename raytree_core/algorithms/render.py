@@ -150,8 +150,10 @@ def _result(ctx, image, ids) -> RenderResult:
     """The float32 image, the finished stats and the polygon ids in the input's numbering."""
     scene = ctx.scene
     result_stats = ctx.stats.finish()
-    if scene.warnings:
-        result_stats["warnings"] = list(scene.warnings)
+    # The scene's (the loader's) and the render's own (a Dask cluster's settings), in order.
+    warnings = list(scene.warnings) + result_stats.pop("warnings", [])
+    if warnings:
+        result_stats["warnings"] = warnings
     with np.errstate(over="ignore"):  # values beyond float32 are counted just below
         image32 = image.astype(np.float32)
     finite = np.isfinite(image32)  # (a value beyond float32's range became inf)

@@ -544,8 +544,9 @@ def bench_dask(quick, log=_quiet):
     with dask.config.set(DASK_CONFIG):
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
             address = cluster.scheduler_address
-            out, (local, dask_s), _ = _race(quick, {"workers": 2}, {"scheduler": address})
+            out, (local, dask_s), stats = _race(quick, {"workers": 2}, {"scheduler": address})
     out.update(local_seconds=round(local, 3), dask_seconds=round(dask_s, 3))
+    out["warnings"] = stats.get("warnings", [])  # (none: DASK_CONFIG's workers are not slow)
     out["ratio"] = round(dask_s / local, 3)
     log(f"dask: {out}")
     return out

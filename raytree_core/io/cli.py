@@ -154,7 +154,9 @@ def _write_one(option: str, path: str, write, value) -> None:
         ) from None
 
 
-def _write(args, result) -> None:
+def _write(args, result, said=0) -> None:
+    """The outputs, then the summary line and the render's warnings after the ``said`` first
+    (the scene's, said before it rendered)."""
     _write_one("--out", args.out, write_image, result.image)
     if args.stats:
         data = (json.dumps(result.stats, indent=2) + "\n").encode()
@@ -169,6 +171,8 @@ def _write(args, result) -> None:
         f"{s['rays']['total']} rays in {s['seconds']['total']:.2f} s -> {shown_path(args.out)}",
         file=sys.stderr,
     )
+    for w in s.get("warnings", [])[said:]:
+        print(one_line(f"{PROG}: warning: {w}"), file=sys.stderr)
     if s["non_finite_pixels"]:
         print(
             f"{PROG}: warning: {s['non_finite_pixels']} pixel(s) out of float32 range",
@@ -209,7 +213,7 @@ def _render_and_write(args) -> int:
         scheduler=args.scheduler,
         search=search,
     )
-    _write(args, result)
+    _write(args, result, len(scene.warnings))
     return 0
 
 

@@ -506,6 +506,47 @@ def check_f12_with_two_worker_processes_equals_one(tmp):
     assert one[..., :3].max() > 0.2, "a real picture"
 
 
+def check_f12_on_a_dask_scheduler_equals_local(tmp):
+    """The setting Dask Scheduler sends F12's tasks to that cluster, with the local image; where
+    Blender's Python has no Dask (Debian's Blender 3.4), F12 fails in one line that says how to
+    get it, and the image is not touched."""
+    room()
+    scene = bpy.context.scene
+    scene.raytree.algorithm = "B_ADAPTIVE"
+    one = _read_f12_pixels(tmp, "local.exr")
+    try:
+        import distributed
+    except ImportError:
+        distributed = None
+    if distributed is None:
+        scene.raytree.scheduler = "tcp://127.0.0.1:8786"
+        try:
+            try:
+                bpy.ops.render.render()
+            except RuntimeError:  # Blender 5 raises the engine's ERROR report
+                pass
+        finally:
+            scene.raytree.scheduler = ""
+        message = engine.LAST.get("message", "")
+        assert engine.LAST.get("status") == "error", engine.LAST
+        assert "dask.distributed" in message and "pip install" in message, message
+        assert "\n" not in message, message
+        return
+    cluster = distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+    )
+    try:
+        scene.raytree.scheduler = f"  {cluster.scheduler_address} "  # (spaces are trimmed)
+        two = _read_f12_pixels(tmp, "dask.exr")
+    finally:
+        scene.raytree.scheduler = ""
+        cluster.close()
+    stats = engine.LAST["result"].stats
+    assert stats["scheduler"] == cluster.scheduler_address and stats["cluster_workers"] == 2
+    assert np.array_equal(one, two), float(np.abs(one - two).max())
+    assert one[..., :3].max() > 0.2, "a real picture"
+
+
 def check_f12_says_a_long_brute_force_and_honours_the_octree_setting():
     """Before a brute-force F12 that will take long, the estimate and what C would take; the
     setting "Octree for A and B" renders A over the octree (which is C)."""

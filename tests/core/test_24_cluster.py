@@ -55,3 +55,32 @@ def test_an_unreachable_scheduler_is_one_clear_error(monkeypatch):
     monkeypatch.setattr(cluster, "CONNECT_SECONDS", 1)
     with pytest.raises(WorkerError, match="cannot reach the Dask scheduler at 'tcp://127.0.0.1:9'"):
         render(sample("room_mirror.json", 8, 6), "A", scheduler="tcp://127.0.0.1:9")
+
+
+def test_workers_that_map_every_temporary_anew_are_named_in_one_warning():
+    # Dask's nanny sets MALLOC_TRIM_THRESHOLD_=65536, which leaves glibc's mmap threshold at
+    # 128 kB: said once, with the workers' addresses; a larger mmap threshold is not slow.
+    from raytree_core.algorithms.cluster import slow_memory_warning
+
+    nanny = {"MALLOC_TRIM_THRESHOLD_": "65536", "MALLOC_MMAP_THRESHOLD_": None}
+    fixed = {"MALLOC_TRIM_THRESHOLD_": "1073741824", "MALLOC_MMAP_THRESHOLD_": "33554432"}
+    plain = {"MALLOC_TRIM_THRESHOLD_": None, "MALLOC_MMAP_THRESHOLD_": None}
+    line = slow_memory_warning({"tcp://b:2": nanny, "tcp://a:1": nanny, "tcp://c:3": fixed})
+    assert line.startswith("Dask worker(s) tcp://a:1, tcp://b:2: MALLOC_TRIM_THRESHOLD_")
+    assert "tcp://c:3" not in line and "\n" not in line
+    assert slow_memory_warning({"tcp://c:3": fixed, "tcp://d:4": plain}) is None
+    small = {"MALLOC_TRIM_THRESHOLD_": "0", "MALLOC_MMAP_THRESHOLD_": "131072"}
+    assert slow_memory_warning({"tcp://e:5": small}) is not None
+
+
+def test_a_cluster_with_dasks_default_memory_settings_is_warned_about(scheduler):
+    # The module's LocalCluster runs with Dask's defaults (its nanny's MALLOC_TRIM_THRESHOLD_):
+    # the render says so in its warnings, after the scene's own, and its image is unchanged.
+    spec = sample("room_mirror.json", 16, 12)
+    spec["meshes"][0]["faces"].append([0, 0, 0])  # a degenerate face: a scene warning
+    dask = render(spec, "A", scheduler=scheduler)
+    one = render(spec, "A")
+    np.testing.assert_array_equal(dask.image, one.image)
+    assert dask.stats["warnings"][: len(one.stats["warnings"])] == one.stats["warnings"]
+    (extra,) = dask.stats["warnings"][len(one.stats["warnings"]) :]
+    assert "MALLOC_TRIM_THRESHOLD_" in extra and "docs/performance.md" in extra
