@@ -484,6 +484,13 @@ def start_early(scene, workers: int) -> set[int]:
     octree and finds the first visible polygons. The pids of the processes started."""
     if workers < 2 or not _big(scene):
         return set()
+    return warm_up_started(workers)
+
+
+def warm_up_started(workers: int) -> set[int]:
+    """warm_up, and the pids of the processes it started: a render that does not keep its
+    workers stops them at its end; whoever warms up for a render that may not happen (the
+    command line, before it reads the scene) stops those left with ``stop_standby``."""
     before = _standby_pids()
     warm_up(workers)
     return _standby_pids() - before

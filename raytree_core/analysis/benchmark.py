@@ -41,8 +41,10 @@ import glob
 import json
 import os
 import platform
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -526,8 +528,42 @@ def bench_workers(quick, log=_quiet):
         standby_speedup=round(one / kept, 3),
         worker_processes=stats.get("worker_processes"),
     )
+    out["command_line"] = bench_command_line(quick)
     log(f"workers: {out}")
     return out
+
+
+def bench_command_line(quick) -> dict:
+    """The same render as a user types it, end to end: ``python -m raytree_core render`` of
+    the scene's JSON with --workers 1 and 2, alternately, the best wall time of each (Python's
+    start, reading the file and writing the PNG included: serial, in one process)."""
+    w, h = _size(quick)
+    folder = tempfile.mkdtemp(prefix="raytree-bench-")
+    try:
+        path = os.path.join(folder, "scan.json")
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(scanned_scene(70000, w, h), fh)
+        seconds = {1: [], 2: []}
+        for _ in range(1 if quick else RACE_ROUNDS - 1):
+            for k in (1, 2):
+                out = os.path.join(folder, f"w{k}.png")
+                cmd = [sys.executable, "-m", "raytree_core", "render", path, "-q"]
+                t0 = time.perf_counter()
+                done = subprocess.run([*cmd, "-a", "C", "--workers", str(k), "--out", out])
+                seconds[k].append(time.perf_counter() - t0)
+                if done.returncode != 0:
+                    return {"error": f"raytree_core render --workers {k}: exit {done.returncode}"}
+        with open(os.path.join(folder, "w1.png"), "rb") as a, open(out, "rb") as b:
+            same = a.read() == b.read()
+    finally:
+        shutil.rmtree(folder, ignore_errors=True)
+    one, two = min(seconds[1]), min(seconds[2])
+    return {
+        "one_worker_seconds": round(one, 3),
+        "two_workers_seconds": round(two, 3),
+        "speedup": round(one / two, 3),
+        "same_pixels": same,
+    }
 
 
 def bench_dask(quick, log=_quiet):

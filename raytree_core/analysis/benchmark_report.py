@@ -424,6 +424,16 @@ def _workers_lines(res) -> list[str]:
             f"{w['two_workers_seconds']} s: {w['speedup']}x{_speedup_extra(w)} (same pixels: "
             f"{w['same_pixels']}; worker processes: {w.get('worker_processes', '-')})."
         )
+    cli = (res.get("workers") or {}).get("command_line")
+    if cli and "error" not in cli:
+        lines.append(
+            f"- the command line end to end (`python -m raytree_core render` of the scene's "
+            f"JSON, Python's start, the file's reading and the PNG included): 1 worker "
+            f"{cli['one_worker_seconds']} s, 2 workers {cli['two_workers_seconds']} s: "
+            f"{cli['speedup']}x (same pixels: {cli['same_pixels']})."
+        )
+    elif cli:
+        lines.append(f"- the command line: failed: {cli['error']}")
     d = res.get("dask")
     if d and "error" not in d:
         lines.append(

@@ -189,10 +189,45 @@ def _raise_terminated(signum, frame):
     raise Terminated()
 
 
+# A scene file this big holds about parallel.EARLY_POLYGONS polygons or more (the 70k-polygon
+# scan is 3.8 MB), so its render starts its worker processes at its first line anyway; started
+# before the file is read instead, they load Python and numpy (0.4-0.5 s) while it is read.
+EARLY_SCENE_BYTES = 1 << 20
+
+
+def _warm_up_for(args) -> set[int]:
+    """The worker processes of a big scene's render on local workers, started now
+    (parallel.warm_up_started): their pids."""
+    if args.workers < 2 or args.scheduler:
+        return set()
+    try:
+        if os.path.getsize(args.scene) < EARLY_SCENE_BYTES:
+            return set()
+    except OSError:  # (load_scene says what is wrong with the file)
+        return set()
+    from ..algorithms import parallel
+
+    try:
+        return parallel.warm_up_started(args.workers)
+    except (OSError, WorkerError):  # the render starts them again, and says why it cannot
+        return set()
+
+
 def _render_and_write(args) -> int:
     problem = _problem(args)
     if problem:
         return error(PROG, problem)
+    early = _warm_up_for(args)
+    try:
+        return _load_render_write(args)
+    finally:
+        if early:  # those the render did not take (it stops its own): a refusal, bad input
+            from ..algorithms.parallel import stop_standby
+
+            stop_standby(early)
+
+
+def _load_render_write(args) -> int:
     try:
         scene = load_scene(args.scene)
     except SceneError as exc:

@@ -464,3 +464,40 @@ def test_22_a_process_sets_the_screen_up_once_for_all_its_shares_of_bands(monkey
     assert len(made) == 2  # once for the whole image, once for the eight shares
     np.testing.assert_array_equal(ids, whole)
     assert (whole == 0).all()
+
+
+def test_23_the_command_line_starts_a_big_scenes_workers_before_reading_it(
+    tmp_path, monkeypatch, capsys
+):
+    # A scene file of EARLY_SCENE_BYTES or more: --workers 2 starts the worker process first,
+    # then reads the file (the process loads Python and numpy meanwhile), and the render takes
+    # it. The image is the one-process image, and no process outlives the command, also when
+    # the file turns out to be bad.
+    from raytree_core.io import cli
+
+    monkeypatch.setattr(cli, "EARLY_SCENE_BYTES", 0)
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", 1e-9)
+    monkeypatch.setattr(parallel, "MIN_TILE", 16)
+    order = []
+    real_warm, real_load = parallel.warm_up_started, cli.load_scene
+    monkeypatch.setattr(parallel, "warm_up_started", lambda k: order.append("warm") or real_warm(k))
+    monkeypatch.setattr(cli, "load_scene", lambda p: order.append("load") or real_load(p))
+    path = tmp_path / "s.json"
+    path.write_text(json.dumps(sample("room_mirror.json", 32, 24)))
+    out, stats = tmp_path / "two.npy", tmp_path / "stats.json"
+    argv = ["render", str(path), "--algorithm", "C", "-q", "--workers", "2"]
+    assert cli.main([*argv, "--out", str(out), "--stats", str(stats)]) == 0
+    assert order == ["warm", "load"]
+    assert json.loads(stats.read_text())["worker_processes"] == 1
+    np.testing.assert_array_equal(
+        np.load(out), render(sample("room_mirror.json", 32, 24), "C").image
+    )
+    assert mp.active_children() == [] and parallel.standby_workers() == 0
+
+    path.write_text('{"camera": ')  # cut short: one line, exit 2, the early process stopped
+    order.clear()
+    assert cli.main([*argv, "--out", str(tmp_path / "bad.npy")]) == 2
+    assert order == ["warm", "load"]
+    assert capsys.readouterr().err.count("\n") == 1
+    assert mp.active_children() == [] and parallel.standby_workers() == 0
+    assert not (tmp_path / "bad.npy").exists()
