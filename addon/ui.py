@@ -46,7 +46,7 @@ class RAYTREE_PT_render(RayTreePanel, bpy.types.Panel):
         row = col.row()
         row.active = not s.scheduler.strip()  # (a cluster's workers replace the local ones)
         row.prop(s, "workers")
-        col.prop(s, "scheduler")
+        col.prop(s, "scheduler", text="Dask Cluster")  # ("Dask Scheduler" is cut short)
         col.prop(s, "octree_search")
         _world_rows(col, s, context.scene)
         col.prop(s, "emission_lights")
