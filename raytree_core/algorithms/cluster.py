@@ -78,6 +78,26 @@ def slow_memory_warning(settings: dict) -> str | None:
     )
 
 
+def _check_address(distributed, address) -> None:
+    """A scheduler's address Dask can parse, or WorkerError in one line. Checked before any
+    Client is made: a Client that fails on a malformed address (no port, say) leaves Dask's
+    connection machinery so that the next Client in this process waits forever (the add-on's
+    next F12, once the address is mended)."""
+    try:
+        scheme, location = distributed.comm.parse_address(str(address))
+        distributed.comm.parse_host_port(location)
+        known = scheme in distributed.comm.registry.backends
+    except (ValueError, TypeError) as exc:
+        why = str(exc)
+    else:
+        why = None if known else f"unknown scheme {scheme!r}"
+    if why is not None:
+        raise WorkerError(
+            f"{address!r} is not a Dask scheduler's address ({why}): give tcp://HOST:PORT, "
+            "e.g. tcp://192.168.1.10:8786"
+        )
+
+
 def _dask():
     try:
         import distributed
@@ -97,6 +117,7 @@ class DaskPool(TilePool):
         self.scene, self.search, self.address = scene, search, address
         self.futures = []
         self.search_data = None
+        _check_address(distributed, address)
         try:
             self.client = distributed.Client(address, timeout=CONNECT_SECONDS)
         except (OSError, TimeoutError, ValueError) as exc:

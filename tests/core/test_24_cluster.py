@@ -84,3 +84,25 @@ def test_a_cluster_with_dasks_default_memory_settings_is_warned_about(scheduler)
     assert dask.stats["warnings"][: len(one.stats["warnings"])] == one.stats["warnings"]
     (extra,) = dask.stats["warnings"][len(one.stats["warnings"]) :]
     assert "MALLOC_TRIM_THRESHOLD_" in extra and "docs/performance.md" in extra
+
+
+@pytest.mark.parametrize("address", ["foo", "tcp://", "http://host:1"])
+def test_a_malformed_address_is_one_line_and_the_next_render_still_runs(scheduler, address):
+    # A Client made on a malformed address used to leave Dask so that the next Client in the
+    # process waited forever: the add-on's next F12 after a typo in Dask Cluster. The address
+    # is now refused before any Client is made. (The next render runs in a thread, so that a
+    # hang fails the test instead of stopping the suite.)
+    import threading
+
+    spec = sample("room_mirror.json", 8, 6)
+    with pytest.raises(WorkerError, match="is not a Dask scheduler's address") as err:
+        render(spec, "A", scheduler=address)
+    assert "\n" not in str(err.value) and "tcp://HOST:PORT" in str(err.value)
+    done = {}
+    thread = threading.Thread(
+        target=lambda: done.update(image=render(spec, "A", scheduler=scheduler).image), daemon=True
+    )
+    thread.start()
+    thread.join(60)
+    assert "image" in done, "the render after the malformed address did not finish in 60 s"
+    np.testing.assert_array_equal(done["image"], render(spec, "A").image)
