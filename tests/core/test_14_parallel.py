@@ -380,8 +380,12 @@ def test_19_processes_started_early_never_outlive_a_render_that_does_not_keep_th
 ):
     # A big job starts its processes at the render's start (parallel.start_early, here for
     # any job); used (a tiny start threshold) or not (a huge one), none is left afterwards.
+    # (The processes started early wait as standby workers, so the start rule's threshold is
+    # STANDBY_GAIN_SECONDS then: set too, or a slow machine's estimate of this tiny job passes
+    # its 0.1 s and takes the process.)
     monkeypatch.setattr(parallel, "EARLY_PIXELS", 1)
     monkeypatch.setattr(parallel, "GAIN_SECONDS", gain)
+    monkeypatch.setattr(parallel, "STANDBY_GAIN_SECONDS", gain)
     spec = sample("room_mirror.json", 40, 30)
     one = render(spec, "A")
     two = render(spec, "A", workers=2)
