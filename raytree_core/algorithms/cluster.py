@@ -83,10 +83,12 @@ def _check_address(distributed, address) -> None:
     Client is made: a Client that fails on a malformed address (no port, say) leaves Dask's
     connection machinery so that the next Client in this process waits forever (the add-on's
     next F12, once the address is mended)."""
+    # (the registry of transports is Dask's own table: a Dask without it checks no scheme)
+    backends = getattr(getattr(distributed.comm, "registry", None), "backends", None)
     try:
         scheme, location = distributed.comm.parse_address(str(address))
         distributed.comm.parse_host_port(location)
-        known = scheme in distributed.comm.registry.backends
+        known = backends is None or scheme in backends
     except (ValueError, TypeError) as exc:
         why = str(exc)
     else:

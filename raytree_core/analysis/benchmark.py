@@ -544,16 +544,16 @@ def bench_command_line(quick) -> dict:
         with open(path, "w", encoding="utf-8") as fh:
             json.dump(scanned_scene(70000, w, h), fh)
         seconds = {1: [], 2: []}
+        image = {k: os.path.join(folder, f"w{k}.png") for k in (1, 2)}
+        cmd = [sys.executable, "-m", "raytree_core", "render", path, "-q", "-a", "C"]
         for _ in range(1 if quick else RACE_ROUNDS - 1):
             for k in (1, 2):
-                out = os.path.join(folder, f"w{k}.png")
-                cmd = [sys.executable, "-m", "raytree_core", "render", path, "-q"]
                 t0 = time.perf_counter()
-                done = subprocess.run([*cmd, "-a", "C", "--workers", str(k), "--out", out])
+                done = subprocess.run([*cmd, "--workers", str(k), "--out", image[k]])
                 seconds[k].append(time.perf_counter() - t0)
                 if done.returncode != 0:
                     return {"error": f"raytree_core render --workers {k}: exit {done.returncode}"}
-        with open(os.path.join(folder, "w1.png"), "rb") as a, open(out, "rb") as b:
+        with open(image[1], "rb") as a, open(image[2], "rb") as b:
             same = a.read() == b.read()
     finally:
         shutil.rmtree(folder, ignore_errors=True)
