@@ -35,7 +35,7 @@ from ..geometry.rays import Rays
 from .algorithm_a import trace_pixels, visible_ids
 from .primary import plane_depth
 from .raytree import trace
-from .surface_cells import render_surface_cells
+from .surface_cells import region_margin, render_surface_cells
 
 DEFAULT_TOLERANCE = 0.02  # adaptive B: largest corner colour difference left to interpolation
 
@@ -178,8 +178,10 @@ def render_b(ctx, n: int, adaptive: bool = False, tolerance=DEFAULT_TOLERANCE):
     H, W = cam.height, cam.width
     surface = scene.coherence == "surface"
     # In a render region, the lines of every cell that reaches into it (_cells_in_region; a
-    # surface cell's last line is the next cell's first).
-    ids = visible_ids(ctx, margin=min(n, max(H, W)) - (0 if surface else 1))
+    # surface cell's last line is the next cell's first, and its splits read the cells beside
+    # it: surface_cells.region_margin).
+    side = min(n, max(H, W))
+    ids = visible_ids(ctx, margin=region_margin(side) if surface else side - 1)
     image = np.empty((3, H * W))  # channels first (blend_cells); the caller's copy transposes
     image[:] = np.asarray(scene.background, dtype=np.float64)[:, None]
     pix = np.flatnonzero(ids >= 0)

@@ -16,14 +16,22 @@ coherence, as in pixel-selected ray tracing.
   PREVIEW_TOLERANCE, so a highlight or a bump narrower than the cell, which no corner saw,
   splits it too. Adaptive B also splits where the corner colours spread beyond its tolerance.
 * Splitting. A cell that does not agree is split in four at its middle line and column, whose
-  new corners are traced, down to cells of 2 x 2 pixels, where every pixel is a corner and the
-  image is A's. So silhouettes, creases between surfaces and shadow edges are A's pixels.
+  new corners are traced, down to cells of 2 x 2 pixels, where every pixel is a corner. So
+  silhouettes, creases between surfaces and shadow edges are A's pixels.
+* Midpoints (beyond the paper's cells, which have no sides of their own). Where a split cell's
+  sides are even, its centre is traced first, and a new corner halfway along a side whose two
+  ends and the centre agree (one surface with the midpoint, one signature) takes the mean of
+  the ends instead of a ray: the blend of a cell one pixel high, checked across the cell
+  (_halfway). Most of a split cell's new corners lie along the edge that split it but away
+  from it, where the side's ends agree; this saves 16-24% of B n = 4's rays on the benchmark's
+  held-out scenes with the same max error against A.
 * A pixel traced as a corner keeps its traced colour; every other covered pixel takes the
   bilinear blend (algorithm_b.blend_cells) of the corners of the cell it falls in. Uncovered
   pixels are the background, as in A.
 
-The cells and their splits depend on the pixels of the cell alone, so a render region, the
-workers or a Dask cluster give the full frame's pixels.
+The cells and their splits depend on the image's pixels alone, so the workers or a Dask
+cluster give the same pixels, and a render region, whose cells are read a few cells further
+(region_margin), the full frame's.
 """
 
 from __future__ import annotations
@@ -64,9 +72,10 @@ def render_surface_cells(ctx, ids, image, pix, n, blend_cells, tolerance=None):
     rows, cols = np.divmod(pix, W)
     cells, pix_cell = _grid_cells(rows, cols, n, H, W)
     if ctx.region is not None:
-        pix, rows, cols, cells, pix_cell = _cells_in_region(
-            ctx.region, pix, rows, cols, cells, pix_cell
-        )
+        row0, row1, col0, col1 = ctx.region
+        wide = region_margin(n) - n  # (the cells reaching into the widened region, whole)
+        wider = (row0 - wide, row1 + wide, col0 - wide, col1 + wide)
+        pix, rows, cols, cells, pix_cell = _cells_in_region(wider, pix, rows, cols, cells, pix_cell)
     level = 0
     while True:
         ctx.monitor.progress(0.1 + 0.8 * (1 - 0.5**level), "tracing cell corners")
@@ -88,10 +97,78 @@ def render_surface_cells(ctx, ids, image, pix, n, blend_cells, tolerance=None):
         stats.count("cells", int(np.count_nonzero(agree)))
         if not split.any():
             break
+        halve = split & _even_sides(cells)
+        if halve.any():
+            known = (surface, signature, image, preview, curved)
+            _halfway(ctx, ids, traced, cells[halve], known, W, tolerance)
         moving = split[pix_cell]
         pix, rows, cols = pix[moving], rows[moving], cols[moving]
         cells, pix_cell = _split(cells, pix_cell[moving], rows, cols, H, W)
         level += 1
+
+
+def region_margin(n: int) -> int:
+    """The screen lines beyond a render region that a render of cells of n x n pixels reads, so
+    that the region's pixels are the full frame's: the region's cells, whole (n), and at each of
+    the splits from n down to 1 pixel, one cell further, as a midpoint's mean (_halfway) reads
+    the cells on both sides of it, whose corners were decided by the split before."""
+    levels = max(0, int(np.ceil(np.log2(max(n, 1)))))
+    return n * (1 + levels)
+
+
+def _even_sides(cells):
+    """(cells,) the cells whose sides both span an even number of pixels, 2 or more: those whose
+    split puts a new corner exactly halfway along each side."""
+    span_y, span_x = cells[:, 1] - cells[:, 0], cells[:, 3] - cells[:, 2]
+    return (span_y > 1) & (span_x > 1) & (span_y % 2 == 0) & (span_x % 2 == 0)
+
+
+def _halfway(ctx, ids, traced, cells, known, W, tolerance):
+    """The split of cells with even sides (``cells``, _even_sides), before their new corners are
+    traced: each one's centre is traced first, and a midpoint of a side whose two ends, the
+    midpoint itself and the centre are on one surface, and whose ends and centre have one
+    signature, takes the mean of its ends instead of a ray (on a curved pixel, also where its
+    preview is that mean to within PREVIEW_TOLERANCE; in adaptive B, where the colours of its
+    ends and the centre spread by at most ``tolerance``, adaptive B's test of a cell's
+    corners). That is B's own blend over a cell one pixel high (the side, from its two
+    corners), with the centre, across the cell, as the check that nothing beside the side that
+    its ends do not see (a shadow's corner, a reflection one pixel wide) is blended away. A
+    midpoint shared by two such cells is blended only when both agree; the others are traced
+    with the next level's corners. The mean is a corner from then on."""
+    surface, signature, image, preview, curved = known
+    y0, y1, x0, x1 = cells.T
+    ym, xm = (y0 + y1) // 2, (x0 + x1) // 2
+    centre = ym * W + xm
+    _trace_new(ctx, ids, image, traced, signature, centre[None])
+    top, bottom, left, right = y0 * W, y1 * W, x0, x1
+    mid = np.concatenate([top + xm, bottom + xm, ym * W + x0, ym * W + x1])
+    end_a = np.concatenate([top + left, bottom + left, top + left, top + right])
+    end_b = np.concatenate([top + right, bottom + right, bottom + left, bottom + right])
+    c = np.tile(centre, 4)
+    s = surface[mid]
+    ok = (s >= 0) & (surface[end_a] == s) & (surface[end_b] == s) & (surface[c] == s)
+    ok &= traced[end_a] & traced[end_b] & traced[c] & ~traced[mid]
+    sig = signature[end_a]
+    ok &= (signature[end_b] == sig) & (signature[c] == sig)
+    mean = 0.5 * (np.take(image, end_a, axis=1) + np.take(image, end_b, axis=1))
+    if tolerance is not None:  # adaptive B's spread, over the ends and the centre
+        three = np.stack([np.take(image, k, axis=1) for k in (end_a, end_b, c)])
+        ok &= (three.max(axis=0) - three.min(axis=0)).max(axis=0) <= tolerance
+    if preview is not None:
+        bent = curved[mid]
+        half = 0.5 * (preview[end_a].astype(np.float64) + preview[end_b])
+        off = np.abs(preview[mid] - half).max(axis=1) > PREVIEW_TOLERANCE
+        ok &= ~(bent & off)
+    # a midpoint shared by two cells: blended only if both agree
+    refused = np.zeros(len(traced), dtype=bool)
+    refused[mid[~ok]] = True
+    ok &= ~refused[mid]
+    blend = mid[ok]
+    image[:, blend] = mean[:, ok]
+    signature[blend] = sig[ok]
+    before = np.count_nonzero(traced)
+    traced[blend] = True  # a corner from now on, with its blended colour
+    ctx.stats.count("corners_blended_halfway", int(np.count_nonzero(traced)) - before)
 
 
 def _cells_in_region(region, pix, rows, cols, cells, pix_cell):

@@ -700,7 +700,9 @@ def bench_coherence(quick, scenes_dir, log=_quiet):
     rows = []
     # quick: 80x60, as the section renders every scene five ways
     for name, data in held_out_scenes(*((80, 60) if quick else (640, 480)), scenes_dir):
-        rows.append(coherence_row(name, data, 1 if quick else 2))
+        # Three rounds: on this shared machine one render's processor time moved by a third
+        # from round to round (the 2k scan's A 33-43 s, its B n = 4 9-15 s, three rounds in a row).
+        rows.append(coherence_row(name, data, 1 if quick else 3))
         log(f"coherence: {rows[-1]}")
     return rows
 

@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import raytree_core as core
+from raytree_core.algorithms.surface_cells import region_margin
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SAMPLES = sorted(glob.glob(os.path.join(REPO, "blend_samples", "*.json")))
@@ -46,8 +47,16 @@ def test_region_pixels_equal_the_full_render(path):
             assert np.array_equal(
                 part.image[outside], np.broadcast_to(np.float32(sc.background), (outside.sum(), 3))
             ), where
-            # Only the region's work: fewer primary rays than the full frame's.
-            assert part.stats["rays"]["primary"] < full.stats["rays"]["primary"], where
+            # Only the region's work: fewer primary rays than the full frame's, unless the
+            # lines and columns B's cells read beyond the region (region_margin) hold every
+            # pixel where a polygon is.
+            m = region_margin(mesh) if algorithm in ("B", "B-adaptive", "D") else 0
+            rows, cols = np.nonzero(full.polygon_ids >= 0)
+            window = (rows >= r0 - m) & (rows < r1 + m) & (cols >= c0 - m) & (cols < c1 + m)
+            if window.all():
+                assert part.stats["rays"]["primary"] <= full.stats["rays"]["primary"], where
+            else:
+                assert part.stats["rays"]["primary"] < full.stats["rays"]["primary"], where
             assert part.stats["region"] == list(region)
 
 

@@ -6,6 +6,7 @@ import pytest
 from scenekit import material, point_light, scene
 
 from raytree_core import render
+from raytree_core.algorithms import surface_cells
 from raytree_core.analysis.coherence import darker_than, edge_mask, next_to_other_surface
 from raytree_core.analysis.scenes import scanned_scene
 from raytree_core.geometry.polygons import Polygons
@@ -107,17 +108,24 @@ def _quad_mesh(x0, x1):
 
 def test_04_cells_split_where_two_meshes_meet_inside_them():
     """9 x 9 pixels, n = 4: corners at lines and columns 0, 4, 8 (9 rays). One mesh: every cell
-    agrees, 9 rays. Two meshes meeting between columns 1 and 2: the two cells over columns
-    0..4 disagree and split at column 2 and lines 2 and 6 (rows 0, 2, .., 8 x columns 0, 2, 4:
-    9 more rays); the quadrants over columns 0..2 still hold both meshes and split to 2 x 2
-    pixels, every pixel of columns 0, 1, 2 a corner (27, of which 10 traced before: 17 more).
-    The quadrants over columns 2..4 see one mesh and are blended. 35 rays in all."""
+    agrees, 9 rays. Two meshes meeting between columns 1 and 2 (L: columns 0, 1; R: the rest):
+    the two cells over columns 0..4 disagree and split at column 2 and lines 2 and 6. Their
+    centres (2, 2) and (6, 2), on R, are traced first (2 rays); of their new side midpoints,
+    (2, 4) and (6, 4) have both ends and the centre on R and take the mean of their ends; the
+    other 5 ((0, 2), (4, 2), (8, 2) with ends on L and R; (2, 0), (6, 0) on L beside a centre
+    on R) are traced: 9 + 2 + 5 = 16. The quadrants over columns 2..4 see R alone and are
+    blended; the four over columns 0..2 still hold both meshes and split to 2 x 2 pixels:
+    their centres (1, 1), (3, 1), (5, 1), (7, 1) are traced (4); the midpoints (1, 0), (3, 0),
+    (5, 0), (7, 0) have ends and centre on L and take the mean; (0, 1), (2, 1), .., (8, 1)
+    (ends on L and R) and (1, 2), (3, 2), (5, 2), (7, 2) (on R beside a centre on L) are traced
+    (9). 29 rays in all, and every pixel of columns 0, 1, 2 a corner."""
     one = render(_two_quads(False), "B", mesh=4)
     two = render(_two_quads(True), "B", mesh=4)
     a = render(_two_quads(True), "A")
     assert a.stats["rays"]["primary"] == 81
     assert one.stats["rays"]["primary"] == 9
-    assert two.stats["rays"]["primary"] == 9 + 9 + 17
+    assert two.stats["rays"]["primary"] == 9 + 2 + 5 + 4 + 9
+    assert two.stats["corners_blended_halfway"] == 2 + 4
     assert set(np.unique(two.polygon_ids)) == {0, 1}
     # every pixel is the ambient colour, blended or traced
     np.testing.assert_allclose(two.image, a.image, rtol=1e-12)
@@ -176,3 +184,88 @@ def test_07_pixels_next_to_another_surface():
     expected[:, 1:3] = True
     np.testing.assert_array_equal(two, expected)
     assert not next_to_other_surface(load_scene(_two_quads(False))).any()
+
+
+class _Counts:
+    def __init__(self):
+        self.counts = {}
+
+    def count(self, name, value):
+        self.counts[name] = self.counts.get(name, 0) + value
+
+
+class _Ctx:
+    def __init__(self):
+        self.stats = _Counts()
+
+
+def _split_cells(width, cells, centre_signature=None, tolerance=None, surface=None, colours=None):
+    """_halfway on cells of 3 x 3 pixels over a 3 x ``width`` image whose corners and centres are
+    traced already (so no ray is cast): every pixel on surface 0 with signature 1 unless told,
+    each corner its own colour. Returns (image (3, 3*width), traced, the context's counts)."""
+    n = 3 * width
+    image = np.zeros((3, n)) if colours is None else colours.copy()
+    if colours is None:
+        image[:, :] = np.arange(n)[None, :] * [[1.0], [2.0], [3.0]]
+    surface = np.zeros(n, dtype=np.int64) if surface is None else surface
+    signature = np.ones(n, dtype=np.uint64)
+    traced = np.zeros(n, dtype=bool)
+    for y0, y1, x0, x1 in cells:
+        for y, x in ((y0, x0), (y0, x1), (y1, x0), (y1, x1), ((y0 + y1) // 2, (x0 + x1) // 2)):
+            traced[y * width + x] = True
+    for pixel, value in (centre_signature or {}).items():
+        signature[pixel] = value
+    ids = np.zeros(n, dtype=np.int64)
+    ctx = _Ctx()
+    known = (surface, signature, image, None, np.zeros(n, dtype=bool))
+    surface_cells._halfway(ctx, ids, traced, np.array(cells), known, width, tolerance)
+    return image, traced, ctx.stats.counts
+
+
+def test_08_a_midpoint_takes_the_mean_of_its_side_where_the_cell_agrees():
+    """One cell of 3 x 3 pixels, its corners and centre traced and agreeing: each side's
+    midpoint takes the mean of the side's two ends and is a corner from then on."""
+    image, traced, counts = _split_cells(3, [(0, 2, 0, 2)])
+    colour = np.arange(9)[None, :] * np.array([[1.0], [2.0], [3.0]])
+    for mid, a, b in ((1, 0, 2), (7, 6, 8), (3, 0, 6), (5, 2, 8)):
+        np.testing.assert_array_equal(image[:, mid], (colour[:, a] + colour[:, b]) / 2)
+    assert traced.all()
+    assert counts["corners_blended_halfway"] == 4
+
+
+def test_09_a_midpoint_is_left_for_a_ray_where_the_centre_or_an_end_disagrees():
+    """The centre with another signature (a shadow's corner beside the sides, which their ends
+    do not see): no midpoint is blended. An end on another surface: that side's midpoint is
+    left, the other three are blended."""
+    image, traced, counts = _split_cells(3, [(0, 2, 0, 2)], centre_signature={4: 2})
+    assert not traced[[1, 3, 5, 7]].any()
+    assert counts["corners_blended_halfway"] == 0
+    surface = np.zeros(9, dtype=np.int64)
+    surface[2] = 1  # the top right corner
+    image, traced, counts = _split_cells(3, [(0, 2, 0, 2)], surface=surface)
+    assert not traced[1] and not traced[5]  # the top and right sides end at it
+    assert traced[3] and traced[7]
+    assert counts["corners_blended_halfway"] == 2
+
+
+def test_10_a_midpoint_shared_by_two_cells_needs_both():
+    """Two cells of 3 x 3 pixels side by side share the side x = 2: the right cell's centre
+    disagrees, so the shared midpoint (1, 2) is left for a ray, and the left cell's own three
+    midpoints are blended."""
+    image, traced, counts = _split_cells(5, [(0, 2, 0, 2), (0, 2, 2, 4)], centre_signature={8: 2})
+    assert not traced[7]  # (1, 2)
+    assert traced[[1, 5, 11]].all()  # (0, 1), (1, 0), (2, 1)
+    assert not traced[[3, 9, 13]].any()  # the right cell's other midpoints
+    assert counts["corners_blended_halfway"] == 3
+
+
+def test_11_adaptive_b_blends_a_midpoint_only_within_its_tolerance():
+    """Adaptive B: a side whose ends' and centre's colours spread by more than the tolerance
+    keeps its midpoint for a ray (adaptive B's test of a cell's corners, on three of them)."""
+    colours = np.zeros((3, 9))
+    # top corners 0, bottom ones 4, centre 2: the top and bottom sides with the centre spread
+    # by 2, the left and right ones by 4
+    colours[0, [0, 2, 4, 6, 8]] = [0, 0, 2, 4, 4]
+    _, traced, counts = _split_cells(3, [(0, 2, 0, 2)], tolerance=2.5, colours=colours)
+    assert traced[[1, 7]].all() and not traced[[3, 5]].any()
+    assert counts["corners_blended_halfway"] == 2
