@@ -87,3 +87,24 @@ def test_bad_regions_are_refused_in_one_line(region):
     with pytest.raises(ValueError) as err:
         core.render(scene(SAMPLES[0]), "A", region=region)
     assert "region" in str(err.value) and "\n" not in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "name, size, algorithm, region",
+    [
+        ("paper_scene_1.json", (117, 82), "B", (16, 70, 82, 107)),
+        ("instances.json", (99, 108), "B", (31, 56, 20, 91)),
+        ("cornell_emissive.json", (71, 63), "D", (15, 16, 47, 59)),
+    ],
+)
+def test_region_reads_the_cells_beside_it(name, size, algorithm, region):
+    """B n = 8's midpoints of a split take a mean only where the cells on both sides of them
+    agree, and those cells' corners were decided by the split before: so a region's pixels are
+    the full frame's only when its cells are read region_margin(8) = 32 lines and columns
+    beyond it. (These regions came out different from the full frame when the cells were read
+    one cell, 8 pixels, beyond it.)"""
+    sc = scene(os.path.join(REPO, "blend_samples", name), *size)
+    full = core.render(sc, algorithm, mesh=8, octree_min_polygons=1)
+    part = core.render(sc, algorithm, mesh=8, octree_min_polygons=1, region=region)
+    r0, r1, c0, c1 = region
+    np.testing.assert_array_equal(part.image[r0:r1, c0:c1], full.image[r0:r1, c0:c1])
