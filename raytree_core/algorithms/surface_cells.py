@@ -140,10 +140,11 @@ def _halfway(ctx, ids, traced, cells, known, W, tolerance):
     ym, xm = (y0 + y1) // 2, (x0 + x1) // 2
     centre = ym * W + xm
     _trace_new(ctx, ids, image, traced, signature, centre[None])
-    top, bottom, left, right = y0 * W, y1 * W, x0, x1
-    mid = np.concatenate([top + xm, bottom + xm, ym * W + x0, ym * W + x1])
-    end_a = np.concatenate([top + left, bottom + left, top + left, top + right])
-    end_b = np.concatenate([top + right, bottom + right, bottom + left, bottom + right])
+    c1, c2, c3, c4 = _corner_pixels(cells, W)
+    # the sides top, bottom, left, right: their midpoints and their two ends
+    mid = np.concatenate([y0 * W + xm, y1 * W + xm, ym * W + x0, ym * W + x1])
+    end_a = np.concatenate([c1, c3, c1, c2])
+    end_b = np.concatenate([c2, c4, c3, c4])
     c = np.tile(centre, 4)
     s = surface[mid]
     ok = (s >= 0) & (surface[end_a] == s) & (surface[end_b] == s) & (surface[c] == s)
