@@ -9,7 +9,8 @@ polygon count), DIR/dense_time.png and DIR/dense_memory.png (the Cornell box and
 scanned-like meshes: time per ray and peak memory against the polygon count, C and A, log-log).
 
 Sections (raytree_core/analysis/benchmark.py says what each measures): memory, inner,
-threshold, scaling, scenes, dense, workers, coherence, speckle, and two run only when asked:
+threshold, scaling, scenes, dense, workers, coherence, frontier, speckle, and two run only
+when asked:
 blender (``--blender``: F12 at 1920x1080 through bpy 5, 1 and 2 workers; a few minutes) and
 dask (``--dask``: a 2-worker LocalCluster against 2 local workers; needs the ``cluster``
 extra). ``--only dense,workers`` runs just those (``--blender`` and ``--dask`` add theirs).

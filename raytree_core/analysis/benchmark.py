@@ -20,7 +20,10 @@ Sections (``SECTIONS``; ``run(only=...)`` picks some):
 * workers: C on the 70k scan at 640x480 with 1 and 2 worker processes, alternately, the same
   pixels checked;
 * coherence: A, B n = 2, 3, 4 and B-adaptive n = 8 at 640x480 on held-out scenes (none in
-  blend_samples: ``held_out_scenes``) and on room.json, processor time, alternately;
+  blend_samples: ``held_out_scenes``) and on room.json, processor time, in rounds that run
+  each compared pair side by side (``PAIRS``: a target takes the median of the rounds' ratios);
+* frontier: B-adaptive n = 8's primary rays and max error as its tolerance goes down, against
+  B n = 3's error and B n = 2's rays, on the held-out scenes that render in seconds;
 * speckle: D (B n = 4 over the octree) against C on the 70k scan: primary rays, and pixels
   darker than C's away from silhouettes and shadow edges (coherence.edge_mask);
 * blender (only when asked): F12 at 1920x1080 on Blender's default cube, bpy in a fresh
@@ -84,6 +87,7 @@ SECTIONS = (
     "dense",
     "workers",
     "coherence",
+    "frontier",
     "speckle",
     "blender",
     "dask",
@@ -671,26 +675,43 @@ def _cpu(scene, algorithm, mesh):
     return time.process_time() - c0, r
 
 
+# A round's renders: each target's two side by side (A with B n = 4, B n = 2 with B-adaptive
+# n = 8), so that a ratio is taken from two renders seconds apart, which see the machine alike.
+# The best time of each over the rounds compares renders minutes apart, and on this VM one
+# render's processor time moved 2x within an hour (the 2k scan's B n = 4 took 9.1 s alone, then
+# 20.3 s as the best of three rounds in a run, while its B-adaptive n = 8, with 10% fewer rays,
+# took 11.5 s). Every other round runs each pair in the other order: neither is always first.
+PAIRS = (("A", "B4"), ("B2", "Bad8"))
+
+
 def coherence_row(name, data, repeats):
-    """Every variant on one scene, in turn ``repeats`` times (processor seconds, the best of
-    each); the max error of B n=3 and of B-adaptive n=8 against A (linear values, every
-    channel, as the mesh-size comparison measures it)."""
+    """Every variant on one scene, ``repeats`` rounds of the PAIRS (processor seconds: the best
+    of each, and each round's ratio of a pair); the max error of B n=3 and of B-adaptive n=8
+    against A (linear values, every channel, as the mesh-size comparison measures it)."""
     scene = load_scene(data)
     seconds = {k: [] for k in VARIANTS}
+    ratios = {f"{a}/{b}": [] for a, b in PAIRS}
     images = {}
+
+    def run(key):
+        s, r = _cpu(scene, *VARIANTS[key])
+        seconds[key].append(s)
+        images.setdefault(key, r.image)
+        return s
+
     for k in range(repeats):
-        for key, (alg, n) in VARIANTS.items():
-            if k and key == "B3":
-                continue  # only its error is a target's: one render is enough
-            s, r = _cpu(scene, alg, n)
-            seconds[key].append(s)
-            images.setdefault(key, r.image)
+        for a, b in PAIRS:
+            got = {key: run(key) for key in ((a, b) if k % 2 == 0 else (b, a))}
+            ratios[f"{a}/{b}"].append(round(got[a] / got[b], 3))
+        if k == 0:
+            run("B3")  # only its error is a target's: one render is enough
     cam = scene.camera
     return {
         "scene": name,
         "polygons": len(scene.polygons),
         "image": f"{cam.width}x{cam.height}",
         "seconds": {k: round(min(v), 3) for k, v in seconds.items()},
+        "paired": ratios,
         "max_error": {k: image_errors(images[k], images["A"])["max"] for k in ("B3", "Bad8")},
     }
 
@@ -704,6 +725,48 @@ def bench_coherence(quick, scenes_dir, log=_quiet):
         # from round to round (the 2k scan's A 33-43 s, its B n = 4 9-15 s, three rounds in a row).
         rows.append(coherence_row(name, data, 1 if quick else 3))
         log(f"coherence: {rows[-1]}")
+    return rows
+
+
+# B-adaptive's one parameter, from its default down; the frontier stops where B-adaptive traces
+# as many primary rays as B n = 2 (a lower tolerance only splits more cells: never fewer rays).
+FRONTIER_TOLERANCES = (0.02, 0.01, 0.005, 0.003, 0.002, 0.001)
+# The held-out scenes whose A takes seconds (the scan's and the terrain's take a minute)
+FRONTIER_SCENES = ("cornell", "boxes", "room variant", "room.json")
+
+
+def adaptive_frontier(name, data) -> dict:
+    """B-adaptive n = 8's max error against A and primary rays at each of FRONTIER_TOLERANCES,
+    beside B n = 3's error and B n = 2's rays: whether any tolerance gives B n = 3's error with
+    fewer rays than B n = 2 (rays, not time: the count does not depend on the machine)."""
+    scene = load_scene(data)
+    a = render(scene, "A").image
+    b2, b3 = render(scene, "B", mesh=2), render(scene, "B", mesh=3)
+    out = {
+        "scene": name,
+        "B2_primary": b2.stats["rays"]["primary"],
+        "B3_primary": b3.stats["rays"]["primary"],
+        "B3_max_error": image_errors(b3.image, a)["max"],
+        "adaptive": [],
+    }
+    for tol in FRONTIER_TOLERANCES:
+        r = render(scene, "B-adaptive", mesh=8, tolerance=tol)
+        rays = r.stats["rays"]["primary"]
+        out["adaptive"].append(
+            {"tolerance": tol, "primary": rays, "max_error": image_errors(r.image, a)["max"]}
+        )
+        if rays >= out["B2_primary"]:
+            break
+    return out
+
+
+def bench_frontier(quick, scenes_dir, log=_quiet):
+    """B-adaptive n = 8's error against its rays as its tolerance goes down (adaptive_frontier)."""
+    rows = []
+    for name, data in held_out_scenes(*((80, 60) if quick else (640, 480)), scenes_dir):
+        if name in FRONTIER_SCENES:
+            rows.append(adaptive_frontier(name, data))
+            log(f"frontier: {rows[-1]}")
     return rows
 
 
@@ -766,6 +829,7 @@ def _measure(name, quick, scenes_dir, log, pythons):
         "dense": lambda: bench_dense(quick, log, pythons),
         "workers": lambda: bench_workers(quick, log),
         "coherence": lambda: bench_coherence(quick, scenes_dir, log),
+        "frontier": lambda: bench_frontier(quick, scenes_dir, log),
         "speckle": lambda: bench_speckle(quick, log),
         "blender": lambda: bench_blender(quick, log),
         "dask": lambda: bench_dask(quick, log),

@@ -8,6 +8,8 @@ Nothing here times or renders anything, so all of it is tested on hand-made inpu
 
 from __future__ import annotations
 
+import statistics
+
 # ---------------------------------------------------------------- verdicts
 
 
@@ -159,9 +161,20 @@ def worker_targets(res) -> list[dict]:
     return out
 
 
+def paired_ratio(row, a, b) -> float:
+    """The median over the rounds of a pair's ratio, a's seconds over b's in each round
+    (benchmark.PAIRS: the two renders side by side); for a row without pairs, the ratio of the
+    best times."""
+    rounds = row.get("paired", {}).get(f"{a}/{b}")
+    if not rounds:
+        return row["seconds"][a] / row["seconds"][b]
+    return statistics.median(rounds)
+
+
 def coherence_targets(res) -> list[dict]:
     """B n=4 against A on every held-out scene and room.json; B-adaptive n=8 against B n=3's
-    error and B n=2's time (each scene must meet it)."""
+    error and B n=2's time (each scene must meet it). The times compared are each round's
+    pair, the median over the rounds (paired_ratio)."""
     rows = res.get("coherence")
     names = (
         "B n=4 vs A at 640x480, held-out scenes and room.json, >= 3.5x each",
@@ -170,9 +183,9 @@ def coherence_targets(res) -> list[dict]:
     )
     if not rows:
         return [verdict(n, "not run", None) for n in names]
-    speed = [(r["scene"], r["seconds"]["A"] / r["seconds"]["B4"]) for r in rows]
+    speed = [(r["scene"], paired_ratio(r, "A", "B4")) for r in rows]
     err = [(r["scene"], r["max_error"]["Bad8"], r["max_error"]["B3"]) for r in rows]
-    fast = [(r["scene"], r["seconds"]["Bad8"], r["seconds"]["B2"]) for r in rows]
+    fast = [(r["scene"], paired_ratio(r, "B2", "Bad8")) for r in rows]
     return [
         verdict(
             names[0],
@@ -188,11 +201,60 @@ def coherence_targets(res) -> list[dict]:
         ),
         verdict(
             names[2],
-            ", ".join(f"{s} {a:.3g} s vs {b:.3g} s" for s, a, b in fast),
-            all(a < b for _, a, b in fast),
-            _failing(s for s, a, b in fast if a >= b),
+            ", ".join(f"{s} B2/Bad8 {x:.2f}x" for s, x in fast),
+            all(x > 1 for _, x in fast),
+            _failing(s for s, x in fast if x <= 1),
         ),
     ]
+
+
+def frontier_targets(res) -> list[dict]:
+    """Whether some tolerance of B-adaptive n=8 reaches B n=3's max error with fewer primary
+    rays than B n=2, on each frontier scene (where none does, the error target above cannot be
+    met by any setting of B-adaptive n=8 there)."""
+    name = "B-adaptive n=8, some tolerance: max error <= B n=3's with fewer rays than B n=2"
+    rows = res.get("frontier")
+    if not rows:
+        return [verdict(name, "not run", None)]
+    found = []
+    for r in rows:
+        ok = [
+            p
+            for p in r["adaptive"]
+            if p["max_error"] <= r["B3_max_error"] and p["primary"] < r["B2_primary"]
+        ]
+        found.append((r["scene"], ok[0]["tolerance"] if ok else None))
+    return [
+        verdict(
+            name,
+            ", ".join(
+                f"{s} {'tolerance ' + format(t) if t is not None else 'none'}" for s, t in found
+            ),
+            all(t is not None for _, t in found),
+            _failing(s for s, t in found if t is None),
+        )
+    ]
+
+
+def _frontier_lines(res) -> list[str]:
+    rows = []
+    for r in res["frontier"]:
+        for p in r["adaptive"]:
+            rows.append(
+                [
+                    r["scene"],
+                    p["tolerance"],
+                    p["primary"],
+                    f"{p['max_error']:.3g}",
+                    r["B3_primary"],
+                    f"{r['B3_max_error']:.3g}",
+                    r["B2_primary"],
+                ]
+            )
+    head = ["scene", "tolerance", "Bad8 primary", "Bad8 max err", "B3 primary", "B3 max err"]
+    head += ["B2 primary"]
+    lines = ["", "## B-adaptive n=8 as its tolerance goes down (primary rays, max error vs A)", ""]
+    return lines + table(head, rows)
 
 
 def _failing(scenes) -> str:
@@ -234,6 +296,8 @@ def all_targets(res) -> list[dict]:
         out += worker_targets(res)
     if "coherence" in sections:
         out += coherence_targets(res)
+    if "frontier" in sections:
+        out += frontier_targets(res)
     if "speckle" in sections:
         out += speckle_targets(res)
     if res.get("quick"):
@@ -458,6 +522,7 @@ def _coherence_lines(res) -> list[str]:
                 s["A"],
                 s["B4"],
                 f"{s['A'] / s['B4']:.2f}",
+                " ".join(f"{x:.2f}" for x in r.get("paired", {}).get("A/B4", [])) or "-",
                 s["B2"],
                 s["B3"],
                 s["Bad8"],
@@ -465,9 +530,14 @@ def _coherence_lines(res) -> list[str]:
                 f"{e['Bad8']:.3g}",
             ]
         )
-    head = ["scene", "polygons", "image", "A s", "B4 s", "A/B4", "B2 s", "B3 s", "Bad8 s"]
-    head += ["B3 max err", "Bad8 max err"]
-    lines = ["", "## Image coherence: B against A (processor seconds, best of the runs)", ""]
+    head = ["scene", "polygons", "image", "A s", "B4 s", "A/B4 best", "A/B4 each round"]
+    head += ["B2 s", "B3 s", "Bad8 s", "B3 max err", "Bad8 max err"]
+    lines = ["", "## Image coherence: B against A (processor seconds, best of the rounds)", ""]
+    lines += [
+        "The targets take the median of each round's ratio (A and B n = 4 side by side); the",
+        "best times of each, minutes apart, are beside it.",
+        "",
+    ]
     return lines + table(head, rows)
 
 
@@ -492,6 +562,7 @@ SECTION_LINES = {
     "memory": _memory_lines,
     "dense": _dense_lines,
     "coherence": _coherence_lines,
+    "frontier": _frontier_lines,
     "speckle": _speckle_lines,
 }
 

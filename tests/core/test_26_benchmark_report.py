@@ -248,6 +248,7 @@ def every_section():
             "same_pixels": True,
         },
         "coherence": [coherence_row("one", 7.0, 2.0, 3.0, 1.0, 0.3, 0.1)],
+        "frontier": [frontier_row("one", [(0.02, 5, 0.3), (0.01, 7, 0.1)])],
         "speckle": speckle,
     }
 
@@ -260,6 +261,8 @@ def test_19_markdown_of_every_section():
     md = rep.markdown(res)
     for title in ("Scenes", "Threshold", "Time per ray", "Inner loop", "Memory", "Dense meshes"):
         assert f"## {title}" in md, title
+    for title in ("B-adaptive n=8 as its tolerance goes down",):
+        assert f"## {title}" in md, title
     assert "## Image coherence" in md and "## Worker processes" in md
     assert "failed: killed" in md and "F12 (bpy): failed: no bpy" in md
     assert "2-worker Dask LocalCluster vs 2 local workers, within 20%: Dask 1.1 s" in md
@@ -267,7 +270,7 @@ def test_19_markdown_of_every_section():
     assert len(lines) >= len(res["targets"]) + len(res["earlier_targets"])
 
 
-def test_15_the_judged_speed_up_is_the_one_named_and_the_others_are_shown():
+def test_22_the_judged_speed_up_is_the_one_named_and_the_others_are_shown():
     # The core's target is judged on --workers 2 (processes started by the render), not on
     # standby workers; F12's on the later F12s of a session, the first one shown beside it.
     w = {"one_worker_seconds": 10.0, "two_workers_seconds": 6.25, "speedup": 1.6}
@@ -278,3 +281,45 @@ def test_15_the_judged_speed_up_is_the_one_named_and_the_others_are_shown():
     assert local["met"] is False and "kept as standby workers: 5.0 s = 2.0x" in local["measured"]
     assert f12_target["met"] is True and "later F12s" in f12_target["target"]
     assert "the first F12 of a session: 1.1 s -> 0.9 s = 1.22x" in f12_target["measured"]
+
+
+def test_20_coherence_speed_is_judged_on_each_rounds_pair_not_on_best_times_minutes_apart():
+    # Best times 8 s (A) and 2 s (B n=4) would say 4x; the three rounds' own pairs say
+    # 3.4x, 3.2x and 4.5x: the median, 3.4x, is judged, and the best-of-each ratio is shown.
+    row = coherence_row("s", 8.0, 2.0, 3.0, 1.0, 0.3, 0.1)
+    row["paired"] = {"A/B4": [3.4, 3.2, 4.5], "B2/Bad8": [0.9, 1.2, 1.1]}
+    speed, _, faster = rep.coherence_targets({"coherence": [row]})
+    assert rep.paired_ratio(row, "A", "B4") == 3.4
+    assert speed["met"] is False and "s 3.40x" in speed["measured"]
+    assert faster["met"] is True and "B2/Bad8 1.10x" in faster["measured"]
+    row["paired"]["B2/Bad8"] = [1.2, 0.9, 1.0]  # median 1.0: B-adaptive not faster
+    assert rep.coherence_targets({"coherence": [row]})[2]["met"] is False
+    md = "\n".join(rep._coherence_lines({"coherence": [row]}))
+    assert "4.00" in md and "3.40 3.20 4.50" in md
+
+
+def frontier_row(scene, points, b3_error=0.2, b2_primary=10):
+    """A frontier section's row: B-adaptive's (tolerance, primary rays, max error) points."""
+    adaptive = [{"tolerance": t, "primary": p, "max_error": e} for t, p, e in points]
+    return {
+        "scene": scene,
+        "B2_primary": b2_primary,
+        "B3_primary": 8,
+        "B3_max_error": b3_error,
+        "adaptive": adaptive,
+    }
+
+
+def test_21_frontier_names_the_first_tolerance_with_b3s_error_under_b2s_rays_or_none():
+    # "one": 0.01 is the first with error 0.1 <= 0.2 and 7 rays < 10; "two": its error falls to
+    # B n=3's only where it traces as many rays as B n=2 (10, not fewer): none.
+    rows = [
+        frontier_row("one", [(0.02, 5, 0.3), (0.01, 7, 0.1), (0.005, 9, 0.05)]),
+        frontier_row("two", [(0.02, 5, 0.3), (0.01, 10, 0.2)]),
+    ]
+    (v,) = rep.frontier_targets({"frontier": rows})
+    assert v["met"] is False and "one tolerance 0.01" in v["measured"]
+    assert "two none" in v["measured"] and v["note"] == "not met on two"
+    (v,) = rep.frontier_targets({"frontier": rows[:1]})
+    assert v["met"] is True
+    assert rep.frontier_targets({})[0]["met"] is None
