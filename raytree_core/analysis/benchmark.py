@@ -693,10 +693,13 @@ def coherence_row(name, data, repeats):
     ratios = {f"{a}/{b}": [] for a, b in PAIRS}
     images = {}
 
+    primary = {}
+
     def run(key):
         s, r = _cpu(scene, *VARIANTS[key])
         seconds[key].append(s)
         images.setdefault(key, r.image)
+        primary[key] = r.stats["rays"]["primary"]
         return s
 
     for k in range(repeats):
@@ -712,6 +715,10 @@ def coherence_row(name, data, repeats):
         "image": f"{cam.width}x{cam.height}",
         "seconds": {k: round(min(v), 3) for k, v in seconds.items()},
         "paired": ratios,
+        "primary": primary,
+        # the fewest primary rays any B n = 4 traces that blends no cell across a change of
+        # surface or of signature (coherence.must_trace): how far B n = 4's count could fall
+        "bound_n4": coherence.ray_bound(scene, 4),
         "max_error": {k: image_errors(images[k], images["A"])["max"] for k in ("B3", "Bad8")},
     }
 

@@ -523,6 +523,8 @@ def _coherence_lines(res) -> list[str]:
                 s["B4"],
                 f"{s['A'] / s['B4']:.2f}",
                 " ".join(f"{x:.2f}" for x in r.get("paired", {}).get("A/B4", [])) or "-",
+                _rays_ratio(r, "B4"),
+                _rays_ratio(r, "bound"),
                 s["B2"],
                 s["B3"],
                 s["Bad8"],
@@ -531,14 +533,25 @@ def _coherence_lines(res) -> list[str]:
             ]
         )
     head = ["scene", "polygons", "image", "A s", "B4 s", "A/B4 best", "A/B4 each round"]
-    head += ["B2 s", "B3 s", "Bad8 s", "B3 max err", "Bad8 max err"]
+    head += ["A/B4 rays", "A/bound rays", "B2 s", "B3 s", "Bad8 s", "B3 max err", "Bad8 max err"]
     lines = ["", "## Image coherence: B against A (processor seconds, best of the rounds)", ""]
     lines += [
         "The targets take the median of each round's ratio (A and B n = 4 side by side); the",
-        "best times of each, minutes apart, are beside it.",
+        "best times of each, minutes apart, are beside it. A/B4 rays: A's primary rays over",
+        "B n = 4's; A/bound: over the fewest any B n = 4 traces that blends no cell across a",
+        "change of surface or signature (coherence.must_trace), the most B n = 4 could save.",
         "",
     ]
     return lines + table(head, rows)
+
+
+def _rays_ratio(row, key) -> str:
+    """A's primary rays over B n = 4's (``key`` "B4") or over the bound's ("bound")."""
+    primary = row.get("primary", {})
+    if "A" not in primary:
+        return "-"
+    rays = row.get("bound_n4", {}).get("must_trace") if key == "bound" else primary.get(key)
+    return f"{primary['A'] / rays:.2f}" if rays else "-"
 
 
 def _speckle_lines(res) -> list[str]:

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..accel import make_search
+from ..algorithms.algorithm_a import trace_pixels
 from ..algorithms.context import RenderContext
 from ..algorithms.primary import visible_polygons
 from ..algorithms.stats import RenderStats
@@ -55,6 +56,57 @@ def next_to_other_surface(scene) -> np.ndarray:
     out[:-1] |= down
     out[1:] |= down
     return out & (ids >= 0)
+
+
+def must_trace(labels, n: int) -> np.ndarray:
+    """(H, W) bool: the pixels that any Algorithm B with cells of n x n pixels traces, if it
+    never blends a cell holding two labels; ``labels``: (H, W) arrays (the surface each pixel
+    sees, -1 for none, and its tree's signature), a pixel's label being all of them.
+
+    Why these. B traces its grid's corners (every n-th line and column, and the last), where a
+    polygon is seen. Any other pixel it does not trace takes a blend of traced pixels of its
+    own label: inside a cell (a rectangle whose pixels share one label) from the cell's four
+    corners, which needs its four neighbours in the cell; on a side of a cell, from the side's
+    two ends, which needs its two neighbours along that side. So a covered pixel whose label
+    differs from a neighbour's across a line *and* from a neighbour's across a column (the
+    image's edge counts as another label) can be neither: it is a corner, traced. However the
+    cells split, B traces at least these pixels: a lower bound on its primary rays, not a count
+    any B reaches (a corner of a cell is traced wherever the cell needs one)."""
+    first = np.asarray(labels[0])
+    H, W = first.shape
+    across_line = np.zeros((H, W), dtype=bool)  # a neighbour above or below differs
+    across_column = np.zeros((H, W), dtype=bool)  # a neighbour left or right differs
+    across_line[0] = across_line[-1] = True
+    across_column[:, 0] = across_column[:, -1] = True
+    for label in labels:
+        label = np.asarray(label)
+        down = label[1:] != label[:-1]
+        across_line[1:] |= down
+        across_line[:-1] |= down
+        side = label[:, 1:] != label[:, :-1]
+        across_column[:, 1:] |= side
+        across_column[:, :-1] |= side
+    rows, cols = np.arange(H), np.arange(W)
+    grid = ((rows % n == 0) | (rows == H - 1))[:, None] & ((cols % n == 0) | (cols == W - 1))[None]
+    return (first >= 0) & (grid | (across_line & across_column))
+
+
+def ray_bound(scene, n: int = 4) -> dict:
+    """A's primary rays (the covered pixels) and must_trace's lower bound on B n's, with the
+    labels B compares (the surface each pixel sees and its tree's signature, A's trees traced
+    over the octree: the same hits), and with the surface alone."""
+    ids = visible_polygons(scene)
+    surface = np.append(surface_ids(scene.polygons), -1)[ids]
+    pix = np.flatnonzero(ids.ravel() >= 0)
+    ctx = RenderContext(scene, make_search(scene.polygons), RenderStats(scene, "A"))
+    signature = np.zeros(ids.size, dtype=np.uint64)
+    signature[pix] = trace_pixels(ctx, ids, pix)[1]
+    signature = signature.reshape(ids.shape)
+    return {
+        "covered": len(pix),
+        "must_trace": int(must_trace((surface, signature), n).sum()),
+        "must_trace_surface_only": int(must_trace((surface,), n).sum()),
+    }
 
 
 def _near_change(label) -> np.ndarray:

@@ -296,6 +296,10 @@ def test_20_coherence_speed_is_judged_on_each_rounds_pair_not_on_best_times_minu
     assert rep.coherence_targets({"coherence": [row]})[2]["met"] is False
     md = "\n".join(rep._coherence_lines({"coherence": [row]}))
     assert "4.00" in md and "3.40 3.20 4.50" in md
+    # A's primary rays over B n=4's (300 / 100) and over the bound's (300 / 60), as columns
+    row.update(primary={"A": 300, "B4": 100}, bound_n4={"must_trace": 60})
+    md = "\n".join(rep._coherence_lines({"coherence": [row]}))
+    assert "| 3.40 3.20 4.50 | 3.00 | 5.00 |" in md
 
 
 def frontier_row(scene, points, b3_error=0.2, b2_primary=10):

@@ -7,7 +7,13 @@ from scenekit import material, point_light, scene
 
 from raytree_core import render
 from raytree_core.algorithms import surface_cells
-from raytree_core.analysis.coherence import darker_than, edge_mask, next_to_other_surface
+from raytree_core.analysis.coherence import (
+    darker_than,
+    edge_mask,
+    must_trace,
+    next_to_other_surface,
+    ray_bound,
+)
 from raytree_core.analysis.scenes import scanned_scene
 from raytree_core.geometry.polygons import Polygons
 from raytree_core.geometry.scene import load_scene
@@ -269,3 +275,47 @@ def test_11_adaptive_b_blends_a_midpoint_only_within_its_tolerance():
     _, traced, counts = _split_cells(3, [(0, 2, 0, 2)], tolerance=2.5, colours=colours)
     assert traced[[1, 7]].all() and not traced[[3, 5]].any()
     assert counts["corners_blended_halfway"] == 2
+
+
+def test_12_must_trace_is_the_grid_and_the_pixels_that_change_both_ways():
+    """9 x 9 labels. One label, n = 4: the grid's corners at lines and columns 0, 4, 8: 9.
+    Label 1 below the diagonal (line > column), n = 8: the pixels (c + 1, c), c = 0..7 (label 1,
+    the pixel above and the one to the right are 0) and (c, c), c = 1..8 (label 0, the one
+    below, or the image's edge, and the one to the left are 1): 8 + 8 = 16, and (0, 0), (0, 8)
+    and (8, 0), corners of the grid: 19. Label 1 from line 4 down, n = 8: a pixel beside the
+    edge changes across a line only, so it can lie on a cell's side, except in columns 0 and 8,
+    where the image's edge is a change across a column: (3, 0), (4, 0), (3, 8), (4, 8) and the
+    grid's 4 corners: 8. Nothing seen (-1): nothing to trace."""
+    r, c = np.mgrid[0:9, 0:9]
+    one = np.zeros((9, 9), dtype=np.int64)
+    grid = must_trace((one,), 4)
+    assert grid.sum() == 9 and not (np.argwhere(grid) % 4).any()
+    stair = must_trace(((r > c).astype(np.int64),), 8)
+    expected = {(k + 1, k) for k in range(8)} | {(k, k) for k in range(1, 9)}
+    expected |= {(0, 0), (0, 8), (8, 0)}
+    assert {tuple(p) for p in np.argwhere(stair)} == expected and len(expected) == 19
+    edge = must_trace(((r >= 4).astype(np.int64),), 8)
+    assert {tuple(p) for p in np.argwhere(edge)} == {
+        (0, 0),
+        (0, 8),
+        (8, 0),
+        (8, 8),
+        (3, 0),
+        (4, 0),
+        (3, 8),
+        (4, 8),
+    }
+    # a second label array adds its own changes: the edge's labels with the staircase's
+    both = must_trace(((r >= 4).astype(np.int64), (r > c).astype(np.int64)), 8)
+    assert both.sum() > stair.sum() and (both >= stair).all() and (both >= edge).all()
+    assert not must_trace((np.full((9, 9), -1),), 4).any()
+
+
+def test_13_the_ray_bound_lies_under_what_b_traces_on_two_meshes():
+    """test_04's two meshes meeting between columns 1 and 2, n = 4: the bound is the grid's 9
+    corners and the 4 pixels where the edge meets the image's top and bottom lines, (0, 1),
+    (0, 2), (8, 1), (8, 2): 13; B n = 4 traces 29 (test_04), and one mesh 9 (the bound too)."""
+    two = ray_bound(load_scene(_two_quads(True)), 4)
+    assert two == {"covered": 81, "must_trace": 13, "must_trace_surface_only": 13}
+    assert ray_bound(load_scene(_two_quads(False)), 4)["must_trace"] == 9
+    assert render(_two_quads(True), "B", mesh=4).stats["rays"]["primary"] >= two["must_trace"]
