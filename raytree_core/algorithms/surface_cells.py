@@ -17,7 +17,10 @@ coherence, as in pixel-selected ray tracing.
   splits it too. Adaptive B also splits where the corner colours spread beyond its tolerance.
 * Splitting. A cell that does not agree is split in four at its middle line and column, whose
   new corners are traced, down to cells of 2 x 2 pixels, where every pixel is a corner. So
-  silhouettes, creases between surfaces and shadow edges are A's pixels.
+  silhouettes, creases between surfaces and shadow edges are A's pixels. A cell that two
+  surfaces share along a straight line or column (a crease, or a silhouette, seen square on)
+  is split there in two instead (_creases): each part is one surface, and the crease is not
+  left inside a quadrant to be split down to pixels.
 * Midpoints (beyond the paper's cells, which have no sides of their own). Where a split cell's
   sides are even, its centre is traced first, and a new corner halfway along a side whose two
   ends and the centre agree (one surface with the midpoint, one signature) takes the mean of
@@ -97,13 +100,15 @@ def render_surface_cells(ctx, ids, image, pix, n, blend_cells, tolerance=None):
         stats.count("cells", int(np.count_nonzero(agree)))
         if not split.any():
             break
-        halve = split & _even_sides(cells)
+        crease = _creases(cells, split, surface, W)
+        stats.count("cells_split_at_crease", int(np.count_nonzero(crease >= 0)))
+        halve = split & _even_sides(cells) & (crease < 0).all(axis=0)
         if halve.any():
             known = (surface, signature, image, preview, curved)
             _halfway(ctx, ids, traced, cells[halve], known, W, tolerance)
         moving = split[pix_cell]
         pix, rows, cols = pix[moving], rows[moving], cols[moving]
-        cells, pix_cell = _split(cells, pix_cell[moving], rows, cols, H, W)
+        cells, pix_cell = _split(cells, pix_cell[moving], rows, cols, H, W, crease)
         level += 1
 
 
@@ -305,7 +310,40 @@ def local_at_pixels(ctx, ids, pix, search, stats):
     return ctx.model.local(hit_points(scene, level), stats, search)
 
 
-def _split(cells, pix_cell, rows, cols, H, W):
+def _creases(cells, split, surface, W):
+    """(2, cells): for each split cell whose pixels two surfaces share along a straight line
+    (every column left of some column sees one surface, the rest another; or so by lines), the
+    first column (row 0) or line (row 1) of the second surface, -1 elsewhere. Such a cell is
+    split there, in two (_split), instead of in four at its middle: each part is one surface,
+    and its corners lie beside the crease rather than across it. ``surface``: per flat pixel,
+    -1 where nothing is seen (a straight silhouette is a crease too)."""
+    out = np.full((2, len(cells)), -1, dtype=np.int64)
+    at = np.flatnonzero(split)
+    if not len(at):
+        return out
+    y0, y1, x0, x1 = cells[at].T
+    span = int(max((y1 - y0).max(), (x1 - x0).max()))
+    k = np.arange(span + 1)
+    yy = np.minimum(y0[:, None] + k, y1[:, None])  # (a short side repeats its last line)
+    xx = np.minimum(x0[:, None] + k, x1[:, None])
+    block = surface[yy[:, :, None] * W + xx[:, None, :]]  # (cells, lines, columns)
+    for axis, (start, span_k) in enumerate(((x0, x1 - x0), (y0, y1 - y0))):
+        b = block if axis == 0 else block.transpose(0, 2, 1)  # (cells, along, across)
+        value = b[:, 0, :]
+        uniform = (b == value[:, None, :]).all(axis=1)  # each column one surface
+        first = np.logical_and.accumulate(uniform & (value == value[:, :1]), axis=1)
+        last = np.logical_and.accumulate(
+            (uniform & (value == value[:, -1:]))[:, ::-1], axis=1
+        )[:, ::-1]
+        two = value[:, 0] != value[:, -1]
+        # the crease before column j: columns < j the first surface, columns >= j the last
+        ok = first[:, :-1] & last[:, 1:] & two[:, None] & (k[1:][None] <= span_k[:, None])
+        has = ok.any(axis=1) & (out[0, at] < 0)
+        out[axis, at[has]] = start[has] + 1 + ok[has].argmax(axis=1)
+    return out
+
+
+def _split(cells, pix_cell, rows, cols, H, W, crease=None):
     """The quadrants of the split cells that hold some of the pixels (rows, cols), at the cell's
     middle line and column (a side of one pixel's step is not split), sharing that line and
     column as corners; a pixel on it belongs to the quadrant below or to the right."""
@@ -316,6 +354,14 @@ def _split(cells, pix_cell, rows, cols, H, W):
     left = (cols < xm) | (xm == x0)
     ny0, ny1 = np.where(top, y0, ym), np.where(top, np.where(ym == y0, y1, ym), y1)
     nx0, nx1 = np.where(left, x0, xm), np.where(left, np.where(xm == x0, x1, xm), x1)
+    if crease is not None:  # a cell with a crease (_creases): two parts, each its own surface
+        at_x, at_y = crease[0][pix_cell], crease[1][pix_cell]
+        by_x, by_y = at_x >= 0, at_y >= 0
+        before_x, before_y = cols < at_x, rows < at_y
+        ny0 = np.where(by_x, y0, np.where(by_y, np.where(before_y, y0, at_y), ny0))
+        ny1 = np.where(by_x, y1, np.where(by_y, np.where(before_y, at_y - 1, y1), ny1))
+        nx0 = np.where(by_y, x0, np.where(by_x, np.where(before_x, x0, at_x), nx0))
+        nx1 = np.where(by_y, x1, np.where(by_x, np.where(before_x, at_x - 1, x1), nx1))
     # A cell is named by its top-left pixel: cells never share one.
     key = ny0 * W + nx0
     used = np.zeros(H * W, dtype=bool)

@@ -115,23 +115,21 @@ def _quad_mesh(x0, x1):
 def test_04_cells_split_where_two_meshes_meet_inside_them():
     """9 x 9 pixels, n = 4: corners at lines and columns 0, 4, 8 (9 rays). One mesh: every cell
     agrees, 9 rays. Two meshes meeting between columns 1 and 2 (L: columns 0, 1; R: the rest):
-    the two cells over columns 0..4 disagree and split at column 2 and lines 2 and 6. Their
-    centres (2, 2) and (6, 2), on R, are traced first (2 rays); of their new side midpoints,
-    (2, 4) and (6, 4) have both ends and the centre on R and take the mean of their ends; the
-    other 5 ((0, 2), (4, 2), (8, 2) with ends on L and R; (2, 0), (6, 0) on L beside a centre
-    on R) are traced: 9 + 2 + 5 = 16. The quadrants over columns 2..4 see R alone and are
-    blended; the four over columns 0..2 still hold both meshes and split to 2 x 2 pixels:
-    their centres (1, 1), (3, 1), (5, 1), (7, 1) are traced (4); the midpoints (1, 0), (3, 0),
-    (5, 0), (7, 0) have ends and centre on L and take the mean; (0, 1), (2, 1), .., (8, 1)
-    (ends on L and R) and (1, 2), (3, 2), (5, 2), (7, 2) (on R beside a centre on L) are traced
-    (9). 29 rays in all, and every pixel of columns 0, 1, 2 a corner."""
+    the two cells over columns 0..4 (lines 0..4 and 4..8) disagree. In each, columns 0 and 1
+    see L and columns 2..4 see R: a crease along a column, so each is split there in two
+    (_creases), not in four at its middle. The parts (lines x columns) 0..4 x 0..1, 0..4 x
+    2..4, 4..8 x 0..1 and 4..8 x 2..4 have the new corners (0, 1), (0, 2), (4, 1), (4, 2),
+    (8, 1) and (8, 2): 6 rays. Each part sees one mesh and its corners agree, so it is blended:
+    9 + 6 = 15 rays, and no midpoint is taken (the cells are not split at their middle). The
+    bound of coherence.must_trace is 13 (test_13)."""
     one = render(_two_quads(False), "B", mesh=4)
     two = render(_two_quads(True), "B", mesh=4)
     a = render(_two_quads(True), "A")
     assert a.stats["rays"]["primary"] == 81
     assert one.stats["rays"]["primary"] == 9
-    assert two.stats["rays"]["primary"] == 9 + 2 + 5 + 4 + 9
-    assert two.stats["corners_blended_halfway"] == 2 + 4
+    assert two.stats["rays"]["primary"] == 9 + 6
+    assert two.stats["cells_split_at_crease"] == 2
+    assert two.stats.get("corners_blended_halfway", 0) == 0
     assert set(np.unique(two.polygon_ids)) == {0, 1}
     # every pixel is the ambient colour, blended or traced
     np.testing.assert_allclose(two.image, a.image, rtol=1e-12)
@@ -314,8 +312,40 @@ def test_12_must_trace_is_the_grid_and_the_pixels_that_change_both_ways():
 def test_13_the_ray_bound_lies_under_what_b_traces_on_two_meshes():
     """test_04's two meshes meeting between columns 1 and 2, n = 4: the bound is the grid's 9
     corners and the 4 pixels where the edge meets the image's top and bottom lines, (0, 1),
-    (0, 2), (8, 1), (8, 2): 13; B n = 4 traces 29 (test_04), and one mesh 9 (the bound too)."""
+    (0, 2), (8, 1), (8, 2): 13; B n = 4 traces 15 (test_04: (4, 1) and (4, 2) too, corners of
+    its parts), and one mesh 9 (the bound too)."""
     two = ray_bound(load_scene(_two_quads(True)), 4)
     assert two == {"covered": 81, "must_trace": 13, "must_trace_surface_only": 13}
     assert ray_bound(load_scene(_two_quads(False)), 4)["must_trace"] == 9
     assert render(_two_quads(True), "B", mesh=4).stats["rays"]["primary"] >= two["must_trace"]
+
+
+def _surface_of(rows):
+    """Flat surfaces of a small image given as strings, one character per pixel ('.': none)."""
+    return np.array([[-1 if ch == "." else ord(ch) for ch in line] for line in rows]).ravel()
+
+
+def test_14_a_cell_splits_at_a_straight_crease_between_two_surfaces_only():
+    """_creases on hand-made 5 x 5 cells (lines and columns 0..4 of a 5-pixel-wide image): the
+    first column (row 0 of the answer) or line (row 1) of the second surface, -1 where no line
+    or column parts the cell into two surfaces."""
+    cells = np.array([[0, 4, 0, 4]])
+    split = np.array([True])
+
+    def crease(*rows):
+        return tuple(
+            int(v) for v in surface_cells._creases(cells, split, _surface_of(rows), 5)[:, 0]
+        )
+
+    assert crease("aabbb", "aabbb", "aabbb", "aabbb", "aabbb") == (2, -1)  # along column 2
+    assert crease("aaaaa", "aaaaa", "aaaaa", "bbbbb", "bbbbb") == (-1, 3)  # along line 3
+    assert crease("aaaa.", "aaaa.", "aaaa.", "aaaa.", "aaaa.") == (4, -1)  # a straight silhouette
+    assert crease("abbbb", "aabbb", "aaabb", "aaaab", "aaaaa") == (-1, -1)  # a diagonal
+    assert crease("aabcc", "aabcc", "aabcc", "aabcc", "aabcc") == (-1, -1)  # three surfaces
+    assert crease("aaaaa", "aaaaa", "aaaaa", "aaaaa", "aaaaa") == (-1, -1)  # one surface
+    # a cell that is not split is not looked at; nor is a crease beyond a short cell's side
+    none = surface_cells._creases(cells, np.array([False]), _surface_of(["aabbb"] * 5), 5)
+    assert (none == -1).all()
+    short = np.array([[0, 4, 0, 1]])  # columns 0..1: one surface, though column 2 is another
+    got = surface_cells._creases(short, split, _surface_of(["aabbb"] * 5), 5)
+    assert (got == -1).all()
