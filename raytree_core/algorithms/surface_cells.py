@@ -332,9 +332,9 @@ def _creases(cells, split, surface, W):
         value = b[:, 0, :]
         uniform = (b == value[:, None, :]).all(axis=1)  # each column one surface
         first = np.logical_and.accumulate(uniform & (value == value[:, :1]), axis=1)
-        last = np.logical_and.accumulate(
-            (uniform & (value == value[:, -1:]))[:, ::-1], axis=1
-        )[:, ::-1]
+        last = np.logical_and.accumulate((uniform & (value == value[:, -1:]))[:, ::-1], axis=1)[
+            :, ::-1
+        ]
         two = value[:, 0] != value[:, -1]
         # the crease before column j: columns < j the first surface, columns >= j the last
         ok = first[:, :-1] & last[:, 1:] & two[:, None] & (k[1:][None] <= span_k[:, None])
