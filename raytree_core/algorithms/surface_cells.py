@@ -331,10 +331,10 @@ def _creases(cells, split, surface, W):
         b = block if axis == 0 else block.transpose(0, 2, 1)  # (cells, along, across)
         value = b[:, 0, :]
         uniform = (b == value[:, None, :]).all(axis=1)  # each column one surface
+        # columns 0..j all the first column's surface; columns j..end all the last one's
         first = np.logical_and.accumulate(uniform & (value == value[:, :1]), axis=1)
-        last = np.logical_and.accumulate((uniform & (value == value[:, -1:]))[:, ::-1], axis=1)[
-            :, ::-1
-        ]
+        as_last = uniform & (value == value[:, -1:])
+        last = np.logical_and.accumulate(as_last[:, ::-1], axis=1)[:, ::-1]
         two = value[:, 0] != value[:, -1]
         # the crease before column j: columns < j the first surface, columns >= j the last
         ok = first[:, :-1] & last[:, 1:] & two[:, None] & (k[1:][None] <= span_k[:, None])

@@ -691,9 +691,7 @@ def coherence_row(name, data, repeats):
     scene = load_scene(data)
     seconds = {k: [] for k in VARIANTS}
     ratios = {f"{a}/{b}": [] for a, b in PAIRS}
-    images = {}
-
-    primary = {}
+    images, primary = {}, {}
 
     def run(key):
         s, r = _cpu(scene, *VARIANTS[key])
