@@ -84,6 +84,13 @@ _BITS = np.stack([(np.arange(8) >> k) & 1 for k in range(3)], axis=1).astype(boo
 # half (bit 2k + 1), the octants it touches: one lookup instead of eight three-axis tests
 _CODES = np.arange(64)[:, None, None] >> (2 * np.arange(3) + _BITS)  # (64, 8, 3)
 _OCTANTS = (_CODES & 1).astype(bool).all(axis=2)
+# the same as lists: per code, how many octants, and which (ascending; -1 beyond): a pair's
+# children are made by a repeat of the pair (most touch one octant) rather than a nonzero over
+# eight flags per pair (the build's slowest step, 2x slower on the 70k scan)
+_OCTANT_COUNT = _OCTANTS.sum(axis=1)
+_OCTANT_LIST = np.where(
+    np.arange(8) < _OCTANT_COUNT[:, None], np.argsort(~_OCTANTS, axis=1, kind="stable"), -1
+)
 
 
 def polygon_boxes(polygons):
@@ -444,6 +451,8 @@ class _Builder:
 
     def __init__(self, plo, phi, leaf_size: int, max_depth: int, split_growth: float):
         self.plo, self.phi = plo, phi
+        # per axis, contiguous: a gather of one coordinate of many boxes reads one row
+        self.plo_axes, self.phi_axes = np.ascontiguousarray(plo.T), np.ascontiguousarray(phi.T)
         self.leaf_size, self.max_depth, self.split_growth = leaf_size, max_depth, split_growth
         self.los, self.his, self.first_child = [], [], []
         self.leaf_start, self.leaf_count, self.leaf_polys = [], [], []
@@ -482,12 +491,18 @@ class _Builder:
         mid = (lo + hi) / 2
         sel = split[pn]
         spn, spp = pn[sel], pp[sel]
-        m = mid[spn]
-        low = self.plo[spp] <= m  # (pairs, 3): the box reaches the lower half on each axis
-        high = self.phi[spp] >= m
-        # pair x octant, looked up from the six booleans (_OCTANTS)
-        code = low @ np.array([1, 4, 16]) + high @ np.array([2, 8, 32])
-        rows, octs = np.nonzero(_OCTANTS[code])
+        # per pair, six bits: on axis k, the box reaches the lower half (bit 2k), the upper
+        # half (bit 2k + 1)
+        code = np.zeros(len(spn), dtype=np.int64)
+        for k in range(3):
+            m = mid[:, k][spn]
+            code |= (self.plo_axes[k][spp] <= m).astype(np.int64) << (2 * k)
+            code |= (self.phi_axes[k][spp] >= m).astype(np.int64) << (2 * k + 1)
+        # pair x octant, in the order of pairs then octants (_OCTANTS' rows, as lists)
+        count = _OCTANT_COUNT[code]
+        rows = np.repeat(np.arange(len(code)), count)
+        within = np.arange(len(rows)) - np.repeat(np.cumsum(count) - count, count)
+        octs = _OCTANT_LIST[code[rows], within]
         split_rank = np.cumsum(split) - 1
         child_pn = split_rank[spn[rows]] * 8 + octs
         child_pp = spp[rows]
