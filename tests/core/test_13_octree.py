@@ -271,3 +271,28 @@ def test_10_rays_in_the_planes_of_polygon_boxes_find_what_the_brute_force_finds(
     so = tree.transmittance(rays, kt, co)
     np.testing.assert_allclose(so, sb, rtol=1e-12)
     assert co.passed == cb.passed  # every polygon on every segment found, once
+
+
+def test_11_a_split_gives_each_box_the_octants_it_reaches_in_order():
+    """The root cell [0, 2]^3 (middle 1) split once; octant o takes the upper half of axis k
+    where bit k of o is set. Box 0 lies in the lower half of every axis: octant 0. Box 1 spans
+    the middle of x only: octants 0 and 1. Box 2 spans it on every axis: all eight. Box 3 is
+    in the upper half of x and y and the lower half of z: octant 1 + 2 = 3. The pairs come box
+    by box, octants ascending."""
+    from raytree_core.accel.octree import _Builder
+
+    lo = np.array([[0.2, 0.2, 0.2], [0.5, 0.2, 0.2], [0.5, 0.5, 0.5], [1.2, 1.2, 0.2]])
+    hi = np.array([[0.5, 0.5, 0.5], [1.5, 0.5, 0.5], [1.5, 1.5, 1.5], [1.8, 1.8, 0.5]])
+    build = _Builder(lo, hi, leaf_size=1, max_depth=4, split_growth=100.0)
+    split = np.array([True])
+    child, poly = build._split_level(
+        np.zeros((1, 3)),
+        np.full((1, 3), 2.0),
+        np.zeros(4, np.int64),
+        np.arange(4),
+        np.array([4]),
+        split,
+    )
+    assert split[0]
+    expected = [(0, 0), (0, 1), (1, 1)] + [(o, 2) for o in range(8)] + [(3, 3)]
+    assert list(zip(child.tolist(), poly.tolist(), strict=True)) == expected
