@@ -36,9 +36,23 @@ def lit_bits(scene, ids) -> np.ndarray:
 def edge_mask(scene) -> np.ndarray:
     """(H, W) bool: pixels within 1 pixel of a change of surface or of lit bits."""
     ids = visible_polygons(scene)
-    surface = np.append(surface_ids(scene.polygons), -1)[ids]
-    mask = _near_change(surface) | _near_change(lit_bits(scene, ids))
-    return mask
+    return _near_change(_surface_seen(scene, ids)) | _near_change(lit_bits(scene, ids))
+
+
+def _surface_seen(scene, ids) -> np.ndarray:
+    """(H, W): the surface (geometry/surfaces.py) each pixel sees, -1 where it sees nothing."""
+    return np.append(surface_ids(scene.polygons), -1)[ids]
+
+
+def _neighbour_differs(label, axis: int) -> np.ndarray:
+    """(H, W) bool: pixels whose neighbour before or after them along ``axis`` (0: the one
+    above or below, 1: left or right) has another label."""
+    label = np.moveaxis(np.asarray(label), axis, 0)  # (a view: the axis looked along first)
+    change = label[1:] != label[:-1]
+    out = np.zeros(label.shape, dtype=bool)
+    out[1:] |= change
+    out[:-1] |= change
+    return np.moveaxis(out, 0, axis)
 
 
 def next_to_other_surface(scene) -> np.ndarray:
@@ -47,15 +61,8 @@ def next_to_other_surface(scene) -> np.ndarray:
     splits there down to pixels: about that many primary rays are traced whatever n is (the
     figures in docs/performance.md, "B n = 4 against A on held-out scenes")."""
     ids = visible_polygons(scene)
-    surface = np.append(surface_ids(scene.polygons), -1)[ids]
-    out = np.zeros(ids.shape, dtype=bool)
-    across = surface[:, :-1] != surface[:, 1:]
-    out[:, :-1] |= across
-    out[:, 1:] |= across
-    down = surface[:-1] != surface[1:]
-    out[:-1] |= down
-    out[1:] |= down
-    return out & (ids >= 0)
+    surface = _surface_seen(scene, ids)
+    return (_neighbour_differs(surface, 0) | _neighbour_differs(surface, 1)) & (ids >= 0)
 
 
 def must_trace(labels, n: int) -> np.ndarray:
@@ -79,13 +86,8 @@ def must_trace(labels, n: int) -> np.ndarray:
     across_line[0] = across_line[-1] = True
     across_column[:, 0] = across_column[:, -1] = True
     for label in labels:
-        label = np.asarray(label)
-        down = label[1:] != label[:-1]
-        across_line[1:] |= down
-        across_line[:-1] |= down
-        side = label[:, 1:] != label[:, :-1]
-        across_column[:, 1:] |= side
-        across_column[:, :-1] |= side
+        across_line |= _neighbour_differs(label, 0)
+        across_column |= _neighbour_differs(label, 1)
     rows, cols = np.arange(H), np.arange(W)
     grid = ((rows % n == 0) | (rows == H - 1))[:, None] & ((cols % n == 0) | (cols == W - 1))[None]
     return (first >= 0) & (grid | (across_line & across_column))
@@ -96,7 +98,7 @@ def ray_bound(scene, n: int = 4) -> dict:
     labels B compares (the surface each pixel sees and its tree's signature, A's trees traced
     over the octree: the same hits), and with the surface alone."""
     ids = visible_polygons(scene)
-    surface = np.append(surface_ids(scene.polygons), -1)[ids]
+    surface = _surface_seen(scene, ids)
     pix = np.flatnonzero(ids.ravel() >= 0)
     ctx = RenderContext(scene, make_search(scene.polygons), RenderStats(scene, "A"))
     signature = np.zeros(ids.size, dtype=np.uint64)
