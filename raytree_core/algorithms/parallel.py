@@ -49,6 +49,7 @@ from __future__ import annotations
 import atexit
 import copy
 import ctypes
+import functools
 import multiprocessing as mp
 import multiprocessing.spawn  # spawn's interpreter, put back after a start (WorkerPool.start)
 import os
@@ -71,7 +72,10 @@ POLL_SECONDS = 0.05  # how often cancel() is polled while the workers run
 TILES_PER_WORKER = 4  # the first tiles: a 4 x workers-th of the roots each (at most a chunk)
 MIN_TILE = 1024  # roots
 PRIMARY_SHARES_PER_WORKER = 4  # tasks of primary visibility per worker
-AHEAD = 2  # tasks handed to a worker at once while the caller works too
+# Tasks a worker holds at once: one, the next handed it by its link's thread as it answers
+# (_refill), so that it never waits for the caller's own task to end and the last tiles go
+# to whichever process is free (70k scan, two new workers: 1.37 s against 1.41 s with two).
+AHEAD = 1
 PRIMARY_AFTER = 3.0  # ray trees per primary visibility, at least (3.8 cube 1080p, 16 scan 70k C)
 TAIL_SPLIT = 8  # the last tiles are down to this many times smaller (_cut)
 GUIDED = 2  # a tile is at most this many times fewer roots per process than are left (_cut)
@@ -309,8 +313,9 @@ def run_task(scene, search, kind, args, model=None, monitor=None, memo=None):
 BEAT = (-1, "beat", None)
 
 
-# Messages to a worker besides tasks: (SCENE, scene, search or None), (SEARCH, search), (RELEASE,)
-SCENE, SEARCH, RELEASE = "scene", "search", "release"
+# Messages to a worker besides tasks: (SCENE, scene, search or None), (SEARCH, search),
+# (MEMO, entries of the caller's run_task memo), (RELEASE,)
+SCENE, SEARCH, MEMO, RELEASE = "scene", "search", "memo", "release"
 
 
 def _heartbeat(send) -> None:
@@ -343,6 +348,7 @@ def _worker(conn, parent_pid: int) -> None:
 
     threading.Thread(target=_heartbeat, args=(send,), daemon=True).start()
     try:
+        send(BEAT)  # up: Python, numpy and this package are loaded (_Link.up)
         scene = search = model = None
         memo: dict = {}  # (run_task's, for the scene held)
         while (message := conn.recv()) is not None:
@@ -352,6 +358,8 @@ def _worker(conn, parent_pid: int) -> None:
                 send(BEAT)  # ready: the caller hands tasks only to a worker that holds the scene
             elif message[0] == SEARCH:  # (built by the caller while this worker had tasks)
                 search = _attached(message[1], scene)
+            elif message[0] == MEMO:  # (the caller's screen set-up: not made twice)
+                memo.update(message[1])
             elif message[0] == RELEASE:  # idle until the next SCENE: silent, holding nothing
                 scene = search = model = None
                 memo = {}
@@ -475,6 +483,19 @@ def warm_up(workers: int) -> int:
     with _STANDBY_LOCK:
         _STANDBY.extend((exe, *entry) for entry in fresh)
     return standby_workers(exe)
+
+
+def wait_for_standby(timeout: float) -> bool:
+    """Waits until every standby worker has loaded Python, numpy and this package (its first
+    message), at most ``timeout`` seconds; whether they all have (the benchmark's kept
+    workers are timed from then on)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        with _STANDBY_LOCK:
+            if all(entry[3].up or entry[3].closed is not None for entry in _STANDBY):
+                return True
+        time.sleep(0.01)
+    return False
 
 
 def start_early(scene, workers: int) -> set[int]:
@@ -649,12 +670,16 @@ class _Link:
     tile's result (tens to hundreds of kB) is larger than the pipe's buffer, so a worker whose
     answer nobody reads stands still until the caller has finished its own tile. So every
     message is read at once into ``inbox`` (``closed`` says why reading stopped: the worker
-    died or the pipe was closed)."""
+    died or the pipe was closed). ``on_message(message)``, when set, is called there too, as
+    soon as a message arrives: the pool hands the worker its next task from it (_refill),
+    whatever the caller's own thread is doing."""
 
     def __init__(self, conn):
         self.conn = conn
         self.failed: BaseException | None = None
         self.closed: BaseException | None = None
+        self.on_message = None
+        self.up = False  # the worker has sent something: it is past its imports
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.inbox: queue.SimpleQueue = queue.SimpleQueue()
         self.thread = threading.Thread(target=self._loop, daemon=True)
@@ -681,6 +706,10 @@ class _Link:
                 self.closed = exc
                 _ARRIVED.set()
                 return
+            self.up = True
+            hook = self.on_message
+            if hook is not None:  # (first: the job the message answers is still the current one)
+                hook(message)
             self.inbox.put(message)
             _ARRIVED.set()
 
@@ -724,6 +753,12 @@ class WorkerPool(TilePool):
         self.blas = None  # the caller's BLAS threads before its pool ran (blas_threads)
         self.caller_shares = True  # the caller takes tasks once the processes run, too
         self.memo: dict = {}  # the caller's run_task memo, for this render's scene
+        self.memo_sent: set = set()  # its entries sent to the processes (_send_memo)
+        # The job running (_Run), and the lock under which its tasks are taken: by the caller's
+        # thread, and by the links' reading threads (_refill) as soon as a worker answers.
+        self.current = None
+        self.lock = threading.Lock()
+        self.search_due: dict = {}  # worker: the search, to go into its pipe with its next task
 
     def __exit__(self, exc_type, *exc):
         if exc_type is None and self.keep:
@@ -789,6 +824,7 @@ class WorkerPool(TilePool):
             self.blas = None
 
     def _adopt(self, process, conn, link) -> None:
+        link.on_message = functools.partial(self._refill, len(self.procs))
         self.procs.append(process)
         self.conns.append(conn)
         self.links.append(link)
@@ -804,6 +840,7 @@ class WorkerPool(TilePool):
         for entry in zip(self.procs, self.conns, self.links, strict=True):
             alive = entry[0].is_alive() and entry[2].failed is None
             (kept if alive else stop).append(entry)
+            entry[2].on_message = None  # (a standby worker belongs to no pool)
             if alive:
                 entry[2].put((RELEASE,))
         if stop:
@@ -828,21 +865,40 @@ class WorkerPool(TilePool):
         The processes start only when the job is worth it: until then the caller runs the tasks
         itself, timing them, and starts the workers once the tasks left would take more than
         GAIN_SECONDS here (``after``: the work that follows, as a multiple of this job's, counts
-        too). While they start (importing numpy, receiving the scene) and afterwards the caller
-        goes on with tasks of its own, handing out up to AHEAD per worker between them so that
-        none waits for its next one."""
+        too); the processes of a big render, preloaded, start at once. While they start
+        (importing numpy, receiving the scene) and afterwards the caller goes on with tasks of
+        its own; a worker is handed its next task by its link's thread as it answers (_refill),
+        so that none waits for the caller's task to end."""
         run = _Run(self, tasks, store, ctx, fraction, phase)
         run.after = after
         self.preload()
+        self._follow(run)
         try:
+            if self.procs and not self.started:
+                # Preloaded: the processes of a big render already hold its scene, so starting
+                # them costs nothing more, and timing a first task would only keep them idle.
+                self.start()
+                # Processes past their imports take tasks at once: the caller builds the search
+                # meanwhile. Ones still starting take 0.2 s or so: the caller's first task
+                # comes first then, and its screen set-up reaches them before any task of theirs
+                # (_send_memo); the search is built after it (70k scan, two workers, the best of
+                # six: kept ones 1.80x this way against 1.76x, new ones 1.66x against 1.63x).
+                if all(link.up for link in self.links):
+                    self._send_search(run)
             while run.done < len(tasks):
                 ctx.monitor.check()
                 if self.started:
                     self._hand_out(run)
                 if run.pending and self._caller_works(run):
-                    run.local(run.pending.popleft())
+                    k = self._take_own(run)
+                    if k is not None:  # (None: a worker's answer took the last one meanwhile)
+                        run.local(k)
+                    if self.started:
+                        self._send_memo()
+                        self._send_search(run)
                 elif not self.started:
                     self.start()
+                    self._send_memo()
                     self._send_search(run)
                     continue
                 else:
@@ -851,24 +907,63 @@ class WorkerPool(TilePool):
                 if self.started:
                     self._listen(run)
         except BaseException:
+            self._follow(None)
             self.close(polite=False)
             raise
+        self._follow(None)
         ctx.stats.extra["worker_processes"] = len(self.procs) if self.started else 0
 
+    def _follow(self, run) -> None:
+        """Makes ``run`` the job whose tasks the links' threads hand out (None: no job)."""
+        with self.lock:
+            self.current = run
+
+    def _refill(self, w: int, message) -> None:
+        """On the reading thread of worker ``w``'s link, as a message arrives: an answer frees
+        a place in the worker's queue, and a first message says that it is ready; either way it
+        gets its next tasks at once, not when the caller's own task ends (which may be a
+        tile of ray trees, or the search's build)."""
+        with self.lock:
+            run = self.current
+            if run is None or not self.started or len(message) != 3:
+                return
+            if message[1] != "beat":
+                run.out[w] -= 1
+            run.heard[w] = True
+            self._give(run, w, AHEAD)
+
     def _send_search(self, run) -> None:
-        """A search still to be built (render.py's Deferred) is built now, once every process
-        has tasks to do (a task waits in the pipe of one still starting), and sent after them:
-        the primary visibility needs none, so the processes find visible polygons meanwhile."""
+        """A search still to be built (render.py's Deferred) is built now and sent: the
+        primary visibility needs none, so the processes find visible polygons meanwhile, each
+        handed its next task by its link's thread as it answers, or says it is ready
+        (_refill)."""
         if self.search_sent:
             return
-        pending = isinstance(self.search, Deferred) and not self.search.ready
-        share = -(-len(run.pending) * len(self.procs) // (len(self.procs) + 1))  # theirs
-        for w in range(len(self.procs) if pending else 0):  # (tasks needing none: primary)
-            self._give(run, w, max(AHEAD, share // len(self.procs)))
         detached = _detached(built(self.search))
-        for link in self.links:
-            link.put((SEARCH, detached))
+        with self.lock:
+            # A worker with a task goes on with it while the search is pickled, and takes the
+            # search after it: it goes into the pipe behind the worker's next task (_give). One
+            # without a task (still starting) takes it now.
+            self.search_due = {w: detached for w in range(len(self.links)) if run.out[w]}
+            for w, link in enumerate(self.links):
+                if w not in self.search_due:
+                    link.put((SEARCH, detached))
         self.search_sent = True
+
+    def _send_memo(self) -> None:
+        """What the caller's tasks put in its memo (the screen set-up of the primary
+        visibility: 60 ms for 70k polygons, 8.5 MB to send) goes, once, to the processes still
+        starting, so that they do not make it again: they have taken no task yet (a worker's
+        first message hands it its first, _refill). One already up has made its own in its
+        first task. Under the lock, so that it goes before any task handed out afterwards."""
+        new = {k: v for k, v in self.memo.items() if k not in self.memo_sent}
+        if not new:
+            return
+        with self.lock:
+            for link in self.links:
+                if not link.up:
+                    link.put((MEMO, new))
+            self.memo_sent.update(new)
 
     def _caller_works(self, run) -> bool:
         if GAIN_SECONDS <= 0:  # every task on the workers (the tests use it)
@@ -882,22 +977,34 @@ class WorkerPool(TilePool):
         return self.caller_shares or len(self.ready) < len(self.procs)
 
     def _hand_out(self, run) -> None:
-        # Two tasks each while the caller works (it hands out nothing during its own task);
-        # one once it only waits, so that the last tiles go to whichever worker is free. A
-        # worker still starting gets none while the caller works: a task waiting in its pipe
-        # is one the caller could have done, and would wait for at the end.
-        ahead = AHEAD if self.caller_shares or len(self.ready) < len(self.procs) else 1
-        for w in range(len(self.procs)):
-            if self.caller_shares and w not in self.ready:
-                continue
-            self._give(run, w, ahead)
+        # A worker still starting gets none while the caller works: a task waiting in its pipe
+        # is one the caller could have done, and would wait for at the end. Its first message
+        # hands it its first tasks (_refill).
+        with self.lock:
+            for w in range(len(self.procs)):
+                if self.caller_shares and not run.heard[w]:
+                    continue
+                self._give(run, w, AHEAD)
+
+    def _take_own(self, run):
+        """The next task for the caller itself, or None if none is left."""
+        with self.lock:
+            return run.pending.popleft() if run.pending else None
 
     def _give(self, run, w: int, up_to: int) -> None:
-        """Tasks for worker ``w`` until it holds ``up_to`` (or none are left)."""
-        while run.pending and len(run.busy[w]) < up_to:
+        """Tasks for worker ``w`` until it holds ``up_to`` (or none are left); under
+        ``self.lock``, so that the tasks go into the pipe in the order ``busy`` lists them."""
+        while run.pending and run.out[w] < up_to:
             k = run.pending.popleft()
             run.busy[w].append(k)
+            run.out[w] += 1
+            kind = run.tasks[k][0]
+            search = self.search_due.pop(w, None) if kind != "primary" else None
+            if search is not None:  # (a task that needs it: the search first)
+                self.links[w].put((SEARCH, search))
             self.links[w].put((k, *run.tasks[k]))
+            if w in self.search_due:  # (behind a primary task: taken once it is done)
+                self.links[w].put((SEARCH, self.search_due.pop(w)))
 
     def _listen(self, run) -> None:
         now = time.monotonic()
@@ -915,6 +1022,7 @@ class WorkerPool(TilePool):
             run.silent[w] = 0.0 if heard else run.silent[w] + dt
             if heard:
                 self.ready.add(w)
+                run.heard[w] = True
             # A worker not yet heard from is still starting (Python, numpy, the scene): the
             # heartbeat runs from then on, and a slow start is not a stuck worker.
             limit = self.timeout if w in self.ready else max(self.timeout, START_SECONDS)
@@ -949,7 +1057,10 @@ class _Run:
         self.pool, self.tasks, self.store, self.ctx = pool, tasks, store, ctx
         self.fraction, self.phase = fraction, phase
         self.pending = deque(range(len(tasks)))
-        self.busy = [deque() for _ in range(pool.workers)]
+        self.busy = [deque() for _ in range(pool.workers)]  # tasks given, until answered
+        self.out = [0] * pool.workers  # tasks given and not answered, per the link's thread
+        # A message came from the worker during this job, or it was ready before (_refill)
+        self.heard = [w in pool.ready for w in range(pool.workers)]
         self.silent = [0.0] * pool.workers
         self.done = 0
         self.local_seconds = 0.0

@@ -498,13 +498,23 @@ def compare_runs(fns, repeats):
 RACE_ROUNDS = 4
 
 
-def _race(quick, *variants: dict):
+def _race(quick, *variants):
     """C on the 70k scan with each of the render options ``variants``, in turn, the best wall
     time of each (two processes share the work: processor time would not show it); (common
-    entries of the section's result, the seconds of each, the last variant's stats)."""
+    entries of the section's result, the seconds of each, the last variant's stats). A variant
+    is a dict of options, or (options, an untimed step run before each of its renders)."""
     w, h = _size(quick)
     scene, _ = scan_scene(70000, w, h)
-    fns = [functools.partial(_wall, scene, "C", **options) for options in variants]
+
+    def timed(options, before=None):
+        def fn():
+            if before is not None:
+                before()
+            return _wall(scene, "C", **options)
+
+        return fn
+
+    fns = [timed(*(v if isinstance(v, tuple) else (v,))) for v in variants]
     seconds, results = compare_runs(fns, 1 if quick else RACE_ROUNDS)
     common = {"scene": f"70k scan, C, {w}x{h}", "rounds": 1 if quick else RACE_ROUNDS}
     common["same_pixels"] = all(_same(results[0], r) for r in results[1:])
@@ -512,15 +522,32 @@ def _race(quick, *variants: dict):
     return common, seconds, results[-1].stats
 
 
+def _new_workers():
+    """Before a render on new worker processes: none waiting (a render takes standby workers
+    first, and would then not start any)."""
+    parallel.stop_standby()
+
+
+def _kept_workers():
+    """Before a render on kept workers: one waiting, past its imports (the add-on's state
+    after its first render, or a while after it warmed them up)."""
+    parallel.warm_up(2)
+    parallel.wait_for_standby(60.0)
+
+
 def bench_workers(quick, log=_quiet):
     """C on the 70k scan with 1 worker, 2 workers as ``--workers 2`` has them (processes
-    started by the render, stopped at its end), and 2 kept as standby workers between renders
-    (keep_workers: the add-on's way; one render before, untimed, starts them)."""
-    w, h = _size(quick)
-    _wall(scan_scene(70000, w, h)[0], "C", workers=2, keep_workers=True)
+    started by the render, stopped at its end; none waiting before it), and 2 kept as standby
+    workers between renders (keep_workers: the add-on's way, warmed up before, untimed).
+
+    (Until 2026-12-22 the "2 workers" render took the standby worker the "kept" render of the
+    round before had left, and the "kept" one started anew: the two figures were swapped.)"""
     try:
         out, (one, two, kept), stats = _race(
-            quick, {"workers": 1}, {"workers": 2}, {"workers": 2, "keep_workers": True}
+            quick,
+            {"workers": 1},
+            ({"workers": 2}, _new_workers),
+            ({"workers": 2, "keep_workers": True}, _kept_workers),
         )
     finally:
         parallel.stop_standby()
@@ -584,7 +611,9 @@ def bench_dask(quick, log=_quiet):
     with dask.config.set(DASK_CONFIG):
         with LocalCluster(n_workers=2, threads_per_worker=1, processes=True) as cluster:
             address = cluster.scheduler_address
-            out, (local, dask_s), stats = _race(quick, {"workers": 2}, {"scheduler": address})
+            out, (local, dask_s), stats = _race(
+                quick, ({"workers": 2}, _new_workers), {"scheduler": address}
+            )
     out.update(local_seconds=round(local, 3), dask_seconds=round(dask_s, 3))
     out["warnings"] = stats.get("warnings", [])  # (none: DASK_CONFIG's workers are not slow)
     out["ratio"] = round(dask_s / local, 3)

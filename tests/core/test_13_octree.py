@@ -296,3 +296,24 @@ def test_11_a_split_gives_each_box_the_octants_it_reaches_in_order():
     assert split[0]
     expected = [(0, 0), (0, 1), (1, 1)] + [(o, 2) for o in range(8)] + [(3, 3)]
     assert list(zip(child.tolist(), poly.tolist(), strict=True)) == expected
+
+
+def test_12_a_pickled_octree_answers_alike_and_sends_its_cell_planes_once():
+    # A worker process gets the octree through a pipe. Its cells' sides and middles (lo, mid,
+    # hi) are views of one array, planes: the pickle carries planes only, and the unpickled
+    # octree makes the views again, so that it holds them once and answers bit for bit alike.
+    import pickle
+
+    polys = soup(300, seed=31)
+    tree = Octree(polys)
+    state = tree.__getstate__()
+    assert "planes" in state and not {"lo", "mid", "hi"} & set(state)
+    copy = pickle.loads(pickle.dumps(tree))
+    for name in ("lo", "mid", "hi"):
+        np.testing.assert_array_equal(getattr(copy, name), getattr(tree, name))
+        assert np.shares_memory(getattr(copy, name), copy.planes)
+    rays = random_rays(polys, 2000, 32, segments=True)
+    np.testing.assert_array_equal(
+        np.stack(copy.intersect(rays, CullingCounters())),
+        np.stack(tree.intersect(rays, CullingCounters())),
+    )

@@ -374,23 +374,22 @@ def test_18_warm_up_starts_the_processes_a_render_will_take(monkeypatch):
     assert mp.active_children() == []
 
 
-@pytest.mark.parametrize("gain", [1e-9, 1e9])
-def test_19_processes_started_early_never_outlive_a_render_that_does_not_keep_them(
-    monkeypatch, gain
+def test_19_processes_started_early_are_taken_at_once_and_never_outlive_the_render(
+    monkeypatch,
 ):
     # A big job starts its processes at the render's start (parallel.start_early, here for
-    # any job); used (a tiny start threshold) or not (a huge one), none is left afterwards.
-    # (The processes started early wait as standby workers, so the start rule's threshold is
-    # STANDBY_GAIN_SECONDS then: set too, or a slow machine's estimate of this tiny job passes
-    # its 0.1 s and takes the process.)
+    # any job), and they take its scene before its first task (preload). Starting them then
+    # costs nothing more, so the render takes them whatever the start rule's thresholds (set
+    # so high here that processes that did not hold the scene yet would never start), and
+    # none is left afterwards.
     monkeypatch.setattr(parallel, "EARLY_PIXELS", 1)
-    monkeypatch.setattr(parallel, "GAIN_SECONDS", gain)
-    monkeypatch.setattr(parallel, "STANDBY_GAIN_SECONDS", gain)
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", 1e9)
+    monkeypatch.setattr(parallel, "STANDBY_GAIN_SECONDS", 1e9)
     spec = sample("room_mirror.json", 40, 30)
     one = render(spec, "A")
     two = render(spec, "A", workers=2)
     np.testing.assert_array_equal(two.image, one.image)
-    assert two.stats["worker_processes"] == (1 if gain < 1 else 0)
+    assert two.stats["worker_processes"] == 1
     assert parallel.standby_workers() == 0
     assert mp.active_children() == []
 
@@ -505,3 +504,39 @@ def test_23_the_command_line_starts_a_big_scenes_workers_before_reading_it(
     assert capsys.readouterr().err.count("\n") == 1
     assert mp.active_children() == [] and parallel.standby_workers() == 0
     assert not (tmp_path / "bad.npy").exists()
+
+
+def test_24_a_worker_gets_its_next_task_while_the_caller_is_busy_with_its_own(monkeypatch):
+    # A worker holds one task at a time (AHEAD) and is handed the next by its link's thread as
+    # soon as it answers, not when the caller's own task ends: while the caller's first task
+    # after the start is held up (here until every task has been handed out, at most 60 s),
+    # the worker goes through all the others. Handing out only between the caller's tasks, it
+    # would hold AHEAD of them until the caller came back, and the wait would end at 60 s
+    # with tasks still pending.
+    monkeypatch.setattr(parallel, "GAIN_SECONDS", 1e-9)  # (the caller shares the work)
+    monkeypatch.setattr(parallel, "MIN_TILE", 16)
+    scene = load_scene(sample("room_mirror.json", 40, 30))
+    search = BruteForce(scene.polygons)
+    pending_after, real_local = [], parallel._Run.local
+
+    def held_up(run, k):
+        if run.pool.started and not pending_after:
+            deadline = time.monotonic() + 60
+            while run.pending and time.monotonic() < deadline:
+                time.sleep(0.01)
+            pending_after.append(len(run.pending))
+        real_local(run, k)
+
+    monkeypatch.setattr(parallel._Run, "local", held_up)
+    ctx = RenderContext(scene, search, RenderStats(scene, "A"))
+    with WorkerPool(scene, search, 2) as pool:
+        colour, _ = pool.trace(ctx, *_roots(scene))
+    assert ctx.stats.extra["worker_processes"] == 1
+    assert pending_after == [0]
+    local = RenderContext(scene, BruteForce(scene.polygons), RenderStats(scene, "A"))
+    from raytree_core.algorithms.raytree import trace
+    from raytree_core.geometry.rays import Rays
+
+    eye, d, poly, t = _roots(scene)
+    np.testing.assert_array_equal(colour, trace(local, Rays.make(eye, d), poly, t)[0])
+    assert mp.active_children() == []
