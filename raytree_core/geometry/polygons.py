@@ -13,6 +13,7 @@ vertex makes a zero-length edge, which no containment test counts, so padding ch
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -136,16 +137,18 @@ class Polygons:
 
 def _flatten(mesh_vertices, mesh_faces, mesh_materials):
     """(vertices per face, corner -> index into all meshes' vertices, material per face)."""
-    counts, flat, mats = [], [], []
+    # (fromiter over the chained faces: a Python loop per corner took 0.09 s of the 70k scan's
+    # load, this 0.02 s)
+    counts, flat, mats = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
     base = 0
     for verts, faces, fmats in zip(mesh_vertices, mesh_faces, mesh_materials, strict=True):
-        for face in faces:
-            counts.append(len(face))
-            flat.extend(i + base for i in face)
-        mats.extend(fmats)
+        count = np.fromiter(map(len, faces), dtype=np.int64, count=len(faces))
+        corners = np.fromiter(itertools.chain.from_iterable(faces), np.int64, int(count.sum()))
+        counts.append(count)
+        flat.append(corners + base)
+        mats.append(np.asarray(fmats, dtype=np.int64).reshape(-1))
         base += len(verts)
-    count = np.array(counts, dtype=np.int64)
-    return count, np.array(flat, dtype=np.int64), np.array(mats, dtype=np.int64)
+    return np.concatenate(counts), np.concatenate(flat), np.concatenate(mats)
 
 
 def _corner_data(corner_normals, smooth, mesh_faces, count):

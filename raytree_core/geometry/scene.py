@@ -453,6 +453,8 @@ def _parse_faces(faces: Any, nv: int, w: str) -> list:
     """A mesh's faces: lists of at least 3 indices of its ``nv`` vertices."""
     if not isinstance(faces, list):
         raise SceneError(f"{w}.faces", "expected a list of lists of vertex indices")
+    if _faces_fine(faces, nv):
+        return list(faces)
     for k, face in enumerate(faces):
         fw = f"{w}.faces[{k}]"
         if not isinstance(face, list) or len(face) < 3:
@@ -463,6 +465,25 @@ def _parse_faces(faces: Any, nv: int, w: str) -> list:
             if idx < 0 or idx >= nv:
                 raise SceneError(fw, f"vertex index {idx} out of range (mesh has {nv} vertices)")
     return list(faces)
+
+
+def _faces_fine(faces: list, nv: int) -> bool:
+    """The common case, checked in a few passes over the indices rather than a Python loop per
+    index (a scanned mesh has hundreds of thousands of faces: 0.07 s of the 70k scan's 0.18 s
+    load): every face a list of at least 3 ints (not bools), every index within the mesh. False
+    on any doubt: the loop of _parse_faces then finds the first bad face and names it."""
+    if not set(map(type, faces)) <= {list}:
+        return False
+    lengths = np.fromiter(map(len, faces), dtype=np.int64, count=len(faces))
+    if not (lengths >= 3).all():
+        return False
+    if not set(map(type, itertools.chain.from_iterable(faces))) <= {int}:
+        return False
+    try:
+        flat = np.fromiter(itertools.chain.from_iterable(faces), np.int64, int(lengths.sum()))
+    except OverflowError:  # (an index beyond int64: out of range, named by the loop)
+        return False
+    return len(flat) == 0 or (int(flat.min()) >= 0 and int(flat.max()) < nv)
 
 
 def _parse_face_materials(mesh: dict, n_faces: int, n_materials: int, w: str) -> list:

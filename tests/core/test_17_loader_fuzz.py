@@ -188,3 +188,51 @@ def test_02_the_bundled_scenes_load(text, tmp_path):
     path = tmp_path / "scene.json"
     path.write_text(text)
     assert len(load_scene(path).polygons) > 0
+
+
+def _grid_mesh(n):
+    """n x n quads over (n + 1)^2 vertices: a mesh of n^2 faces, every index in range."""
+    verts = [[x, y, 0.0] for y in range(n + 1) for x in range(n + 1)]
+    faces = [
+        [y * (n + 1) + x, y * (n + 1) + x + 1, (y + 1) * (n + 1) + x + 1, (y + 1) * (n + 1) + x]
+        for y in range(n)
+        for x in range(n)
+    ]
+    return verts, faces
+
+
+@pytest.mark.parametrize(
+    "bad,message",
+    [
+        ([0, 1, 441], "vertex index 441 out of range (mesh has 441 vertices)"),
+        ([0, 1, -1], "vertex index -1 out of range (mesh has 441 vertices)"),
+        ([0, 1, 2**70], f"vertex index {2**70} out of range (mesh has 441 vertices)"),
+        ([0, 1, True], "vertex index true is not an integer"),
+        ([0, 1, 2.0], "vertex index 2.0 is not an integer"),
+        ([0, 1], "a face needs a list of at least 3 vertex indices"),
+        ("0 1 2", "a face needs a list of at least 3 vertex indices"),
+    ],
+)
+def test_03_one_bad_face_among_many_is_named_with_its_index(bad, message):
+    # A big mesh's faces are checked in a few passes over all the indices (_faces_fine); one
+    # bad face among 400 good ones must still be named, by its place, with why.
+    verts, faces = _grid_mesh(20)
+    faces[237] = bad
+    data = {
+        "format": "raytree-scene",
+        "version": 1,
+        "camera": {
+            "eye": [10, -20, 30],
+            "look_at": [10, 10, 0],
+            "fov_deg": 40,
+            "width": 8,
+            "height": 6,
+        },
+        "materials": [{}],
+        "meshes": [{"vertices": verts, "faces": faces}],
+    }
+    with pytest.raises(SceneError) as err:
+        load_scene(data)
+    assert str(err.value) == f"meshes[0].faces[237]: {message}"
+    faces[237] = [0, 1, 22]  # the same mesh with that face mended loads, every face kept
+    assert len(load_scene(data).polygons) == 400
