@@ -91,6 +91,14 @@ STANDBY_GAIN_SECONDS = 0.1
 EARLY_PIXELS = 1 << 18
 EARLY_POLYGONS = 1 << 14
 PR_SET_PDEATHSIG = 1  # linux/prctl.h
+# glibc's malloc in a worker process (environment variables read at its start; other C
+# libraries ignore them): freed memory is kept for the next numpy temporary instead of going
+# back to the system (the default trims the heap's top, and maps temporaries above a threshold
+# that starts at 128 kB, so that every tile faulted its pages in anew). F12 at 1080p, 2 kept
+# workers, the worker's page faults: 27-50k per render with the defaults, about 1k with these;
+# F12 0.395-0.41 s against 0.35-0.36 s. The Dask workers get the same (the benchmark's
+# DASK_CONFIG, docs/performance.md). A standby worker gives its memory back (malloc_trim).
+WORKER_MALLOC = {"MALLOC_TRIM_THRESHOLD_": str(1 << 30), "MALLOC_MMAP_THRESHOLD_": str(1 << 25)}
 
 
 def _inside_blender() -> bool:
@@ -187,9 +195,15 @@ def start_without_main(process) -> None:
     sys.modules["__main__"] = types.ModuleType("__main__")
     main_thread = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main_thread else None
+    # The worker's malloc settings (WORKER_MALLOC), in its environment only: spawn's child
+    # inherits the caller's at its start; one the user set is left as it is.
+    added = [k for k in WORKER_MALLOC if k not in os.environ]
+    os.environ.update({k: WORKER_MALLOC[k] for k in added})
     try:
         process.start()
     finally:
+        for k in added:
+            os.environ.pop(k, None)
         if main_thread and old is not None:  # (None: a handler installed outside Python)
             signal.signal(signal.SIGINT, old)
         if saved is not None:
@@ -268,6 +282,15 @@ def _quiet_child(parent_pid: int) -> None:
         os._exit(0)
 
 
+def _give_memory_back() -> None:
+    """A standby worker returns the memory its malloc kept (WORKER_MALLOC) to the system."""
+    if sys.platform.startswith("linux"):
+        try:
+            ctypes.CDLL(None).malloc_trim(0)
+        except (OSError, AttributeError):  # not glibc: nothing was kept beyond its default
+            pass
+
+
 def run_task(scene, search, kind, args, model=None, monitor=None, memo=None):
     """One task, in whichever process runs it (a local worker, a Dask worker or the caller):
     ("trace", (origin, direction, poly, t)) gives the colours and signatures of a tile of
@@ -281,7 +304,7 @@ def run_task(scene, search, kind, args, model=None, monitor=None, memo=None):
     computed once however many shares of bands it gets)."""
     from .algorithm_a import pixel_roots
     from .context import RenderContext
-    from .primary import PAIR_BUDGET, screen_setup, visible_polygons
+    from .primary import PAIR_BUDGET, screen_setup, visible_pixels
     from .raytree import trace
     from .stats import Monitor, RenderStats
 
@@ -301,9 +324,7 @@ def run_task(scene, search, kind, args, model=None, monitor=None, memo=None):
         if memo is not None and "screen" not in memo:
             memo["screen"] = screen_setup(scene)
         setup = memo["screen"] if memo is not None else None
-        ids = visible_polygons(scene, ctx.stats, monitor, (k, K), rows, budget, setup).ravel()
-        pix = np.flatnonzero(ids >= 0)  # (only the pixels found: a share is a few bands)
-        result = (pix, ids[pix])
+        result = visible_pixels(scene, ctx.stats, monitor, (k, K), rows, budget, setup)
     s = ctx.stats
     counts = {"rays": s.rays, "culling": s.culling.as_dict(), "seconds": s.seconds}
     counts["extra"] = s.extra
@@ -364,6 +385,7 @@ def _worker(conn, parent_pid: int) -> None:
                 scene = search = model = None
                 memo = {}
                 holding.clear()
+                _give_memory_back()
             elif (model := _task(send, scene, search, message, model, memo)) is _FAILED:
                 break
     except (EOFError, OSError):  # the caller closed the pipe or died: leave, quietly

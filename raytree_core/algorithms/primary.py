@@ -118,8 +118,36 @@ def visible_polygons(
     cam = scene.camera
     H, W = cam.height, cam.width
     ids = np.full(H * W, -1, dtype=np.int64)
+    for _ in _bands_seen(scene, stats, monitor, band_share, rows, budget, setup, ids):
+        pass  # (each band filled in place)
+    return ids.reshape(H, W)
+
+
+def visible_pixels(
+    scene, stats=None, monitor=None, band_share=None, rows=None, budget=None, setup=None
+):
+    """visible_polygons' answer on its bands only, as (pixels, polygon): the flat indices of
+    the pixels of those bands that see a polygon, ascending, and the polygon each sees. A
+    worker's share of the bands (parallel.py) needs no image of its own: at 1920 x 1080 each
+    of eight shares filled and searched a 16 MB image of which it computed an eighth."""
+    W = scene.camera.width
+    pix, poly = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for y0, _, band_ids in _bands_seen(scene, stats, monitor, band_share, rows, budget, setup):
+        seen = np.flatnonzero(band_ids >= 0)
+        pix.append(seen + y0 * W)
+        poly.append(band_ids[seen])
+    return np.concatenate(pix), np.concatenate(poly)  # (the bands come in order: ascending)
+
+
+def _bands_seen(scene, stats, monitor, band_share, rows, budget, setup, ids=None):
+    """The bands of screen lines to compute (all, a share k of K, or those holding ``rows``),
+    each as (y0, y1, the polygon seen at each of its pixels, -1 for none), in order: the
+    band's part of ``ids`` (the whole image's, -1 everywhere before) when given, else an array
+    of its own."""
+    cam = scene.camera
+    W = cam.width
     if len(scene.polygons) == 0:
-        return ids.reshape(H, W)
+        return
     sc = setup or screen_setup(scene)
     r0, r1, has = sc.r0, sc.r1, sc.has
     bands = _runs(sc.per_row, budget or PAIR_BUDGET)
@@ -131,23 +159,26 @@ def visible_polygons(
     for y0, y1 in bands:  # a band of screen lines [y0, y1)
         if monitor is not None:
             monitor.check()
+        if ids is None:
+            band_ids = np.full((y1 - y0) * W, -1, dtype=np.int64)
+        else:
+            band_ids = ids[y0 * W : y1 * W]  # (a view)
         in_band = np.nonzero(has & (r0 < y1) & (r1 >= y0))[0]
-        if len(in_band) == 0:
-            continue
-        br0 = np.maximum(r0[in_band], y0)
-        br1 = np.minimum(r1[in_band], y1 - 1)
-        n_rows = br1 - br0 + 1
-        counts = n_rows * sc.cols[in_band]
-        tested += int(counts.sum())
-        for g0, g1 in _runs(counts, PAIR_BUDGET):
-            group = in_band[g0:g1]
-            spans, pairs = _inside_pairs(
-                scene, sc.screen, sc.front, group, br0[g0:g1], n_rows[g0:g1], sc.c0, sc.cols
-            )
-            _merge(ids, spans, pairs, sc.depth, sc.rank, (y0 * W, y1 * W))
+        if len(in_band):
+            br0 = np.maximum(r0[in_band], y0)
+            br1 = np.minimum(r1[in_band], y1 - 1)
+            n_rows = br1 - br0 + 1
+            counts = n_rows * sc.cols[in_band]
+            tested += int(counts.sum())
+            for g0, g1 in _runs(counts, PAIR_BUDGET):
+                group = in_band[g0:g1]
+                spans, pairs = _inside_pairs(
+                    scene, sc.screen, sc.front, group, br0[g0:g1], n_rows[g0:g1], sc.c0, sc.cols
+                )
+                _merge(band_ids, spans, pairs, sc.depth, sc.rank, y0 * W)
+        yield y0, y1, band_ids
     if stats is not None:
         stats.count("primary_candidate_tests", tested)
-    return ids.reshape(H, W)
 
 
 def _inside_pairs(scene, screen, front, group, br0, n_rows, c0, cols):
@@ -318,8 +349,9 @@ class _Depth:
         return t, terr, ahead
 
 
-def _merge(ids, spans, pairs, depth, rank, band):
-    """Folds one group's spans and pairs into the image-wide polygon seen per pixel.
+def _merge(band_ids, spans, pairs, depth, rank, lo):
+    """Folds one group's spans and pairs into the polygon seen per pixel of its band
+    (``band_ids``, whose first pixel is the image's pixel ``lo``).
 
     A pixel of the band held by one polygon of the group alone (one span or one pair), ahead
     for sure and with no winner yet, takes it with no distance computed and no pair made: the
@@ -327,7 +359,6 @@ def _merge(ids, spans, pairs, depth, rank, band):
     needs no distance there at all. Where several polygons hold a pixel, or the winner so far
     must be beaten, the candidates are made pixel by pixel and their distances compared."""
     W = len(depth.x)
-    lo, hi = band  # the band's pixels
     sp, sr, sc, sl = spans
     pp, pr, pc = pairs
     if len(sp) == 0 and len(pp) == 0:
@@ -335,8 +366,7 @@ def _merge(ids, spans, pairs, depth, rank, band):
     start = sr * W + sc - lo
     end = start + sl
     local = pr * W + pc - lo
-    held, owner = _holders(start, end, sp, local, pp, hi - lo)
-    band_ids = ids[lo:hi]  # a view
+    held, owner = _holders(start, end, sp, local, pp, len(band_ids))
     one = held == 1
     alone = one & (band_ids < 0)
     alone[alone] = depth.sure_ahead[owner[alone]]

@@ -629,8 +629,11 @@ def bench_dask(quick, log=_quiet):
 # 0.41-0.52 s against 0.2 s). The render's workers keep their memory instead (docs/performance.md).
 DASK_CONFIG = {
     "distributed.worker.profile.enabled": False,
-    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": 1 << 30,
-    "distributed.nanny.pre-spawn-environ.MALLOC_MMAP_THRESHOLD_": 1 << 25,
+    # (the local workers' own settings: parallel.WORKER_MALLOC)
+    **{
+        f"distributed.nanny.pre-spawn-environ.{k}": int(v)
+        for k, v in parallel.WORKER_MALLOC.items()
+    },
 }
 
 

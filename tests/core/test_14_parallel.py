@@ -540,3 +540,33 @@ def test_24_a_worker_gets_its_next_task_while_the_caller_is_busy_with_its_own(mo
     eye, d, poly, t = _roots(scene)
     np.testing.assert_array_equal(colour, trace(local, Rays.make(eye, d), poly, t)[0])
     assert mp.active_children() == []
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/PID/environ")
+def test_25_a_worker_starts_with_its_malloc_settings_and_the_caller_keeps_its_own(monkeypatch):
+    # glibc reads its malloc settings from the environment at a process's start: the worker's
+    # (parallel.WORKER_MALLOC: freed memory kept for the next temporary) go into its
+    # environment only, and one the user set is left as it is.
+    for key in parallel.WORKER_MALLOC:
+        monkeypatch.delenv(key, raising=False)
+    monkeypatch.setenv("MALLOC_MMAP_THRESHOLD_", "65536")  # the user's own
+    before = dict(os.environ)
+    process, conn, link = parallel._spawn_worker(python_executable())
+    try:
+        # (/proc shows the environment of the program the process runs: the worker's own
+        # once it is up, its first message; before its exec, the caller's at its own start)
+        deadline = time.monotonic() + 60
+        while not link.up and time.monotonic() < deadline:
+            time.sleep(0.01)
+        assert link.up
+        with open(f"/proc/{process.pid}/environ", "rb") as fh:
+            env = dict(item.split(b"=", 1) for item in fh.read().split(b"\0") if b"=" in item)
+        assert (
+            env[b"MALLOC_TRIM_THRESHOLD_"]
+            == parallel.WORKER_MALLOC["MALLOC_TRIM_THRESHOLD_"].encode()
+        )
+        assert env[b"MALLOC_MMAP_THRESHOLD_"] == b"65536"
+        assert dict(os.environ) == before
+    finally:
+        parallel._stop([process], [conn], [link])
+    assert mp.active_children() == []
