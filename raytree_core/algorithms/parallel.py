@@ -53,6 +53,7 @@ import functools
 import multiprocessing as mp
 import multiprocessing.spawn  # spawn's interpreter, put back after a start (WorkerPool.start)
 import os
+import pickle
 import queue
 import shutil
 import signal
@@ -372,7 +373,7 @@ def _worker(conn, parent_pid: int) -> None:
         send(BEAT)  # up: Python, numpy and this package are loaded (_Link.up)
         scene = search = model = None
         memo: dict = {}  # (run_task's, for the scene held)
-        while (message := conn.recv()) is not None:
+        while (message := _receive(conn)) is not None:
             if message[0] == SCENE:
                 (_, scene, search), model, memo = message, None, {}
                 holding.set()
@@ -391,6 +392,42 @@ def _worker(conn, parent_pid: int) -> None:
     except (EOFError, OSError):  # the caller closed the pipe or died: leave, quietly
         pass
     os._exit(0)
+
+
+# A scene, a search or a memo (tens of MB of arrays) goes through the pipe as a pickle of its
+# structure with the arrays' bytes sent beside it, each from its own memory (pickle protocol 5's
+# out-of-band buffers): protocol 4 copied every array into one bytes object, under the GIL, in
+# the caller's sender thread (70k scan: the scene 20.5 MB in 13-19 ms, the octree 17.8 MB in
+# 11-23 ms, while the caller's own first tasks waited for the GIL), and the worker copied them
+# out of it again.
+LARGE = "large"  # (LARGE, pickle of the message, byte counts of its buffers), then the buffers
+_LARGE_MESSAGES = {SCENE, SEARCH, MEMO}
+
+
+def _send(conn, message) -> None:
+    """conn.send(message), a scene, search or memo with its arrays out of band (LARGE)."""
+    if not (isinstance(message, tuple) and message and message[0] in _LARGE_MESSAGES):
+        conn.send(message)
+        return
+    buffers: list = []
+    head = pickle.dumps(message, protocol=5, buffer_callback=buffers.append)
+    views = [b.raw() for b in buffers]
+    conn.send((LARGE, head, [v.nbytes for v in views]))
+    for view in views:
+        conn.send_bytes(view)
+
+
+def _receive(conn):
+    """conn.recv(), the buffers of a LARGE message received into memory of the worker's own
+    (writable, as the arrays of a pickle are)."""
+    message = conn.recv()
+    if not (isinstance(message, tuple) and message and message[0] == LARGE):
+        return message
+    _, head, sizes = message
+    buffers = [bytearray(n) for n in sizes]
+    for buffer in buffers:
+        conn.recv_bytes_into(buffer)
+    return pickle.loads(head, buffers=buffers)
 
 
 def _detached(search):
@@ -716,7 +753,7 @@ class _Link:
             if self.failed is not None:
                 continue
             try:
-                self.conn.send(item[0])
+                _send(self.conn, item[0])
             except Exception as exc:  # a closed pipe, or something that does not pickle
                 self.failed = exc
 

@@ -570,3 +570,42 @@ def test_25_a_worker_starts_with_its_malloc_settings_and_the_caller_keeps_its_ow
     finally:
         parallel._stop([process], [conn], [link])
     assert mp.active_children() == []
+
+
+def test_26_a_scene_crosses_the_pipe_with_its_arrays_beside_its_pickle():
+    # A scene, search or memo goes as a pickle of its structure with each array's bytes sent
+    # from the array's own memory (protocol 5's out-of-band buffers, parallel._send); the
+    # receiving end gets equal arrays that it may write to, like those of any pickle, and
+    # any other message as it was sent.
+    import threading
+
+    a, b = mp.Pipe()
+    scene = load_scene(sample("room_mirror.json"))
+    memo = {"screen": np.arange(12.0).reshape(3, 4), "rows": np.arange(5)[::2]}  # (strided)
+    got = []
+    reader = threading.Thread(target=lambda: got.extend(parallel._receive(b) for _ in range(3)))
+    reader.start()
+    parallel._send(a, (parallel.MEMO, memo))
+    parallel._send(a, (parallel.SCENE, scene, None))
+    parallel._send(a, (7, "pixels", (np.arange(3), np.arange(3))))
+    reader.join(timeout=60)
+    (kind, back), (_, scene_back, search), task = got
+    assert kind == parallel.MEMO and search is None
+    np.testing.assert_array_equal(back["screen"], memo["screen"])
+    np.testing.assert_array_equal(back["rows"], memo["rows"])
+    back["screen"][0, 0] = -1.0  # writable, and not the sender's memory
+    assert memo["screen"][0, 0] == 0.0
+    for name, value in vars(scene.polygons).items():
+        if isinstance(value, np.ndarray):
+            np.testing.assert_array_equal(getattr(scene_back.polygons, name), value)
+    assert task[:2] == (7, "pixels")
+    # What crosses the pipe first: the small pickle and the arrays' byte counts (the strided
+    # view is made contiguous: pickled in band)
+    sender = threading.Thread(target=parallel._send, args=(a, (parallel.MEMO, memo)))
+    sender.start()
+    kind, head, sizes = b.recv()
+    assert kind == parallel.LARGE and sizes == [memo["screen"].nbytes] and len(head) < 1000
+    b.recv_bytes()
+    sender.join(timeout=60)
+    a.close()
+    b.close()
