@@ -100,6 +100,28 @@ PR_SET_PDEATHSIG = 1  # linux/prctl.h
 # F12 0.395-0.41 s against 0.35-0.36 s. The Dask workers get the same (the benchmark's
 # DASK_CONFIG, docs/performance.md). A standby worker gives its memory back (malloc_trim).
 WORKER_MALLOC = {"MALLOC_TRIM_THRESHOLD_": str(1 << 30), "MALLOC_MMAP_THRESHOLD_": str(1 << 25)}
+M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3  # mallopt's parameters (glibc's malloc.h)
+
+
+def keep_freed_memory() -> bool:
+    """In a process of RayTree's own (the command line, the benchmark): glibc's malloc as a
+    worker's (WORKER_MALLOC), set in the running process (mallopt). Otherwise how fast a
+    render runs depends on what the process allocated before: glibc raises its mmap threshold
+    only after freeing a mapped block, so a process that once freed a 20 MB block rendered the
+    70k scan in 2.28 s, and one that had not in 2.38-2.58 s, with three times the page faults.
+    Not done in a process that only calls render() (Blender's): its malloc is its own. Whether
+    it took effect (glibc only)."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None)
+        trim = int(WORKER_MALLOC["MALLOC_TRIM_THRESHOLD_"])
+        mmap = int(WORKER_MALLOC["MALLOC_MMAP_THRESHOLD_"])
+        return (
+            libc.mallopt(M_TRIM_THRESHOLD, trim) == 1 and libc.mallopt(M_MMAP_THRESHOLD, mmap) == 1
+        )
+    except (OSError, AttributeError):  # no mallopt: another C library
+        return False
 
 
 def _inside_blender() -> bool:

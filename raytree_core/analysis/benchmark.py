@@ -880,7 +880,12 @@ def run(quick: bool, scenes_dir: str, log=_quiet, pythons=(), only=None) -> dict
     interpreters the dense section runs too (e.g. numpy 2's)."""
     t0 = time.perf_counter()
     chosen = sections(only)
+    # Every render of this process with glibc's malloc as a worker's: a fair one-worker
+    # baseline, whatever the sections before allocated (parallel.keep_freed_memory). The
+    # dense and memory sections' renders run in fresh processes of their own, as a user's.
+    malloc = parallel.keep_freed_memory()
     res = {
+        "malloc": "as the workers' (parallel.WORKER_MALLOC)" if malloc else "the default",
         "quick": quick,
         "sections": list(chosen),
         "python": sys.executable,

@@ -584,6 +584,8 @@ def markdown(res) -> str:
     """benchmark.md: the targets first (one line each), then the tables of the sections run."""
     lines = [f"# RayTree benchmark ({'quick' if res['quick'] else 'full'} run)", ""]
     lines.append(f"Machine: {res['machine']}. Load average at start: {res['load_at_start']}.")
+    if "malloc" in res:
+        lines.append(f"glibc's malloc in this process (its in-process renders): {res['malloc']}.")
     lines.append(f"Sections: {', '.join(res['sections'])}.")
     lines += ["", "## Targets", ""]
     lines += [f"- {verdict_line(v)}" for v in res["targets"]]

@@ -273,6 +273,9 @@ def _out_of_memory(args) -> str:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    from ..algorithms.parallel import keep_freed_memory
+
+    keep_freed_memory()  # (this process is the command's own: malloc as a worker's)
     # SIGTERM as an exception, while main runs (only the main thread may set a handler).
     in_main = threading.current_thread() is threading.main_thread()
     old = signal.signal(signal.SIGTERM, _raise_terminated) if in_main else None
