@@ -1074,10 +1074,9 @@ class WorkerPool(TilePool):
 
     def _give(self, run, w: int, up_to: int) -> None:
         """Tasks for worker ``w`` until it holds ``up_to`` (or none are left); under
-        ``self.lock``, so that the tasks go into the pipe in the order ``busy`` lists them."""
+        ``self.lock``, so that the tasks and the search go into the pipe in order."""
         while run.pending and run.out[w] < up_to:
             k = run.pending.popleft()
-            run.busy[w].append(k)
             run.out[w] += 1
             kind = run.tasks[k][0]
             search = self.search_due.pop(w, None) if kind != "primary" else None
@@ -1138,7 +1137,6 @@ class _Run:
         self.pool, self.tasks, self.store, self.ctx = pool, tasks, store, ctx
         self.fraction, self.phase = fraction, phase
         self.pending = deque(range(len(tasks)))
-        self.busy = [deque() for _ in range(pool.workers)]  # tasks given, until answered
         self.out = [0] * pool.workers  # tasks given and not answered, per the link's thread
         # A message came from the worker during this job, or it was ready before (_refill)
         self.heard = [w in pool.ready for w in range(pool.workers)]
@@ -1168,7 +1166,6 @@ class _Run:
             return
         if status != "ok":
             raise WorkerError(f"worker process {w + 1} failed: {payload}")
-        self.busy[w].popleft()  # (a worker answers its tasks in order)
         self.finish(k, *payload)
 
     def finish(self, k: int, result, counts) -> None:

@@ -11,6 +11,7 @@ import pathlib
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from scenekit import material, scene
 
 from raytree_core import load_scene
 from raytree_core.errors import LINE_LIMIT, SceneError
@@ -218,21 +219,9 @@ def test_03_one_bad_face_among_many_is_named_with_its_index(bad, message):
     # bad face among 400 good ones must still be named, by its place, with why.
     verts, faces = _grid_mesh(20)
     faces[237] = bad
-    data = {
-        "format": "raytree-scene",
-        "version": 1,
-        "camera": {
-            "eye": [10, -20, 30],
-            "look_at": [10, 10, 0],
-            "fov_deg": 40,
-            "width": 8,
-            "height": 6,
-        },
-        "materials": [{}],
-        "meshes": [{"vertices": verts, "faces": faces}],
-    }
+    data = scene([{"vertices": verts, "faces": faces}], [material()], eye=(10, -20, 30))
     with pytest.raises(SceneError) as err:
         load_scene(data)
     assert str(err.value) == f"meshes[0].faces[237]: {message}"
-    faces[237] = [0, 1, 22]  # the same mesh with that face mended loads, every face kept
+    data["meshes"][0]["faces"][237] = [0, 1, 22]  # mended: it loads, every face kept
     assert len(load_scene(data).polygons) == 400
